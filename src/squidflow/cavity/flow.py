@@ -1,0 +1,188 @@
+"""The breathing flow in the cavity from two basis solves (MODEL.md §3 "Linearity").
+
+    u(x, t) = U_C · v_c(x) + U_B · a(t) · v_b(x)
+
+v_c is the flow of the cilia slip at U_C = 1 and v_b that of the inlet profile
+at U_B = 1; both come from one LU factorisation of the geometry's system.  The
+factorisation and the two basis force sets are cached on disk, keyed by the
+hash of every config value that determines them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import mrs
+from ..cache import ArrayCache
+from ..config import Config
+from ..mrs import kernels
+from ..mrs.blobs import blob_id
+from ..mrs.solve import Factorisation, Solution, rigid_correction
+from . import boundary, breathing
+from .geometry import Geometry, build_geometry
+
+__all__ = ["CavityFlow", "build_flow"]
+
+
+@dataclass
+class CavityFlow:
+    """The solved cavity: answers u(x, t) for any U_B, U_C, ω without refactorising.
+
+    Attributes
+    ----------
+    geometry : Geometry
+    cilia, inlet : Solution, the basis solves for v_c (U_C = 1) and v_b (U_B = 1)
+    b_c, b_b : (N, 2) boundary velocities of the two basis problems
+    free : whether U0 and Ω are unknowns (MODEL.md §3)
+    convention : breathing convention (``"hz"`` or ``"rad_per_s"``)
+    timings : seconds spent in assembly + factorisation and in the solves (0 on a cache hit)
+    cache_status : ``"hit"``, ``"miss …"``, ``"corrupted …"``, ``"stale …"`` or ``"disabled"``
+    """
+
+    geometry: Geometry
+    cilia: Solution
+    inlet: Solution
+    b_c: np.ndarray
+    b_b: np.ndarray
+    free: bool
+    convention: str
+    config_hash: str
+    timings: dict = field(default_factory=dict)
+    cache_status: str = "disabled"
+    _factorisation: Factorisation | None = None
+    _cache: ArrayCache | None = None
+
+    # ---------------------------------------------------------------- fields
+    def basis_velocity(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """(v_c, v_b) at (M, 2) points, each (M, 2), µm/s per unit strength."""
+        pts = mrs.validate.points("points", points, allow_empty=True)
+        return self.cilia.velocity(pts), self.inlet.velocity(pts)
+
+    def amplitude(self, t, omega: float):
+        """a(t) for this flow's breathing convention."""
+        return breathing.amplitude(t, omega, self.convention)
+
+    def velocity(self, points, t: float, U_B: float, U_C: float, omega: float) -> np.ndarray:
+        """u(x, t) = U_C v_c + U_B a(t) v_b at (M, 2) points → (M, 2), µm/s.
+
+        One summation with the combined forces (the field is linear in them).
+        """
+        pts = mrs.validate.points("points", points, allow_empty=True)
+        a = float(self.amplitude(t, omega))
+        wb = U_B * a
+        forces = U_C * self.cilia.forces + wb * self.inlet.forces
+        u = kernels.velocity_sum(pts, self.geometry.points, forces, self.geometry.eps,
+                                 blob_id(self.cilia.blob))
+        tr = U_C * self.cilia.translation + wb * self.inlet.translation
+        rot = U_C * self.cilia.rotation + wb * self.inlet.rotation
+        return rigid_correction(u, pts, tr, rot)
+
+    def boundary_velocity(self, U_B: float, U_C: float, a: float = 1.0) -> np.ndarray:
+        """The prescribed (N, 2) boundary velocity U_C b_c + U_B a b_b."""
+        return U_C * self.b_c + U_B * a * self.b_b
+
+    # ---------------------------------------------------------------- solves
+    @property
+    def factorisation(self) -> Factorisation:
+        """The LU factors (loaded from the cache, or rebuilt, on first use)."""
+        if self._factorisation is None:
+            self._factorisation = _load_or_build_factorisation(self, self._cache)
+        return self._factorisation
+
+    def solve(self, boundary_velocity) -> Solution:
+        """A new solve on this geometry with an (N, 2) boundary velocity (reuses the LU)."""
+        u = mrs.validate.points("boundary_velocity", boundary_velocity)
+        mrs.validate.same_length("boundary_velocity", u, "geometry points", self.geometry.points)
+        return self.factorisation.solve(u)
+
+    def basis_arrays(self) -> dict[str, np.ndarray]:
+        """Forces and rigid-motion unknowns of both basis solves (for fast evaluators)."""
+        return {
+            "sources": self.geometry.points,
+            "forces_c": self.cilia.forces,
+            "forces_b": self.inlet.forces,
+            "rigid_c": np.r_[self.cilia.translation, self.cilia.rotation],
+            "rigid_b": np.r_[self.inlet.translation, self.inlet.rotation],
+        }
+
+
+def _factorise(geom: Geometry, blob: str, free: bool) -> tuple[Factorisation, float]:
+    t0 = time.perf_counter()
+    fac = mrs.factorise(geom.points, geom.eps, blob=blob, free=free)
+    return fac, time.perf_counter() - t0
+
+
+def _load_or_build_factorisation(flow: CavityFlow, cache: ArrayCache | None) -> Factorisation:
+    g = flow.geometry
+    blob, free = flow.cilia.blob, flow.free
+    if cache is not None:
+        arrays = cache.load("lu")
+        if arrays is not None and arrays["lu"].shape[0] == 2 * g.n_stokeslets + (3 if free else 0):
+            return Factorisation(g.points, g.eps, blob, free, arrays["lu"], arrays["piv"])
+    fac, _ = _factorise(g, blob, free)
+    if cache is not None:
+        cache.store("lu", {"lu": fac.lu, "piv": fac.piv})
+    return fac
+
+
+def _solution(geom: Geometry, blob: str, arrays: dict, tag: str) -> Solution:
+    rigid = arrays[f"rigid_{tag}"]
+    return Solution(geom.points, arrays[f"forces_{tag}"], geom.eps, blob,
+                    translation=rigid[:2].copy(), rotation=float(rigid[2]))
+
+
+def build_flow(cfg: Config, *, cache: bool = True, cache_dir: str | Path | None = None) -> CavityFlow:
+    """Geometry, one LU factorisation and the two basis solves for a config.
+
+    Parameters
+    ----------
+    cfg : a validated Config
+    cache : use the on-disk cache (default True)
+    cache_dir : cache root (default: :func:`squidflow.cache.default_cache_dir`)
+    """
+    geom = build_geometry(cfg)
+    disc = cfg.section("discretisation")
+    blob, free = disc["blob"], disc["free"]
+    b_c = boundary.cilia_boundary(geom, cfg["cilia.slip_offset"])
+    b_b = boundary.inlet_boundary(geom)
+    key = cfg.geometry_hash()
+    store = ArrayCache("flow", key, cache_dir) if cache else None
+
+    timings = {"factorise_s": 0.0, "solve_s": 0.0}
+    fac = None
+    arrays = store.load("basis") if store is not None else None
+    status = store.last_status if store is not None else "disabled"
+    if arrays is not None and arrays["forces_c"].shape != geom.points.shape:
+        arrays, status = None, "stale (basis: shape differs from geometry)"
+    if arrays is None:
+        fac, timings["factorise_s"] = _factorise(geom, blob, free)
+        t0 = time.perf_counter()
+        sol_c, sol_b = fac.solve(b_c), fac.solve(b_b)
+        timings["solve_s"] = time.perf_counter() - t0
+        arrays = {
+            "forces_c": sol_c.forces, "forces_b": sol_b.forces,
+            "rigid_c": np.r_[sol_c.translation, sol_c.rotation],
+            "rigid_b": np.r_[sol_b.translation, sol_b.rotation],
+        }
+        if store is not None:
+            store.store("lu", {"lu": fac.lu, "piv": fac.piv})
+            store.store("basis", arrays)
+    flow = CavityFlow(
+        geometry=geom,
+        cilia=_solution(geom, blob, arrays, "c"),
+        inlet=_solution(geom, blob, arrays, "b"),
+        b_c=b_c,
+        b_b=b_b,
+        free=free,
+        convention=cfg["breathing.convention"],
+        config_hash=key,
+        timings=timings,
+        cache_status=status,
+        _factorisation=fac,
+        _cache=store,
+    )
+    return flow

@@ -1,0 +1,380 @@
+"""Configuration: presets, validation, overrides and the resolved config.
+
+Every default value of squidflow lives in the preset TOML files under
+``squidflow/presets`` (``paper.toml`` holds all of them; ``published-code.toml``
+lists only its differences).  This module holds the *schema* (which keys exist,
+their types and allowed ranges) but no default values.
+
+A config is loaded in layers::
+
+    preset (with its ``inherits`` chain)  <-  --config FILE  <-  --set key=value ...
+
+Unknown sections or keys, wrong types and out-of-range values raise
+:class:`ConfigError` naming the key, the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+__all__ = [
+    "Config",
+    "ConfigError",
+    "PRESETS",
+    "load_config",
+    "parse_override",
+]
+
+PRESETS = ("paper", "published-code")
+
+
+class ConfigError(ValueError):
+    """A config key, value or file is not acceptable."""
+
+
+# --------------------------------------------------------------------------- schema
+@dataclass(frozen=True)
+class _Spec:
+    kind: str  # "float", "int", "bool", "choice", "pair"
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple[str, ...] = ()
+
+    def allowed(self) -> str:
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "bool":
+            return "true or false"
+        what = {"float": "a number", "int": "an integer", "pair": "a pair [x, y] of numbers"}[self.kind]
+        bounds = []
+        if self.lo is not None:
+            bounds.append(("> " if self.lo_open else ">= ") + f"{self.lo:g}")
+        if self.hi is not None:
+            bounds.append(("< " if self.hi_open else "<= ") + f"{self.hi:g}")
+        return what + (" " + " and ".join(bounds) if bounds else "")
+
+    def _in_range(self, x: float) -> bool:
+        if not math.isfinite(x):
+            return False
+        if self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo):
+            return False
+        if self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi):
+            return False
+        return True
+
+    def coerce(self, key: str, value: Any) -> Any:
+        def bad() -> ConfigError:
+            return ConfigError(f"config key {key!r}: bad value {value!r}; allowed: {self.allowed()}")
+
+        if self.kind == "bool":
+            if isinstance(value, bool):
+                return value
+            raise bad()
+        if self.kind == "choice":
+            if isinstance(value, str) and value in self.choices:
+                return value
+            raise bad()
+        if self.kind == "int":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise bad()
+            if isinstance(value, float) and not value.is_integer():
+                raise bad()
+            if not self._in_range(float(value)):
+                raise bad()
+            return int(value)
+        if self.kind == "float":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise bad()
+            if not self._in_range(float(value)):
+                raise bad()
+            return float(value)
+        if self.kind == "pair":
+            if not isinstance(value, (list, tuple)) or len(value) != 2:
+                raise bad()
+            out = []
+            for v in value:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise bad()
+                out.append(float(v))
+            return out
+        raise AssertionError(self.kind)  # pragma: no cover - schema typo
+
+
+def _f(lo=None, hi=None, lo_open=False, hi_open=False) -> _Spec:
+    return _Spec("float", lo, hi, lo_open, hi_open)
+
+
+def _pos() -> _Spec:
+    return _Spec("float", 0.0, None, lo_open=True)
+
+
+def _i(lo=None, hi=None) -> _Spec:
+    return _Spec("int", lo, hi)
+
+
+def _choice(*c: str) -> _Spec:
+    return _Spec("choice", choices=c)
+
+
+_BOOL = _Spec("bool")
+_PAIR = _Spec("pair")
+
+SCHEMA: dict[str, dict[str, _Spec]] = {
+    "geometry": {
+        "inlet_width": _pos(),
+        "wide_length": _pos(),
+        "transition_end": _PAIR,
+        "narrow_length": _pos(),
+        "appendage_radius": _pos(),
+        "ring_radius_factor": _f(0.0, 1.0, lo_open=True),
+        "pair_centre": _PAIR,
+        "pair_axis_angle": _f(-math.pi, math.pi),
+        "half_gap": _f(0.0, lo_open=True),
+    },
+    "cilia": {
+        "zero_angle_right_outer_deg": _f(-360.0, 360.0),
+        "zero_angle_right_inner_deg": _f(-360.0, 360.0),
+        "zero_angle_left_outer_deg": _f(-360.0, 360.0),
+        "zero_angle_left_inner_deg": _f(-360.0, 360.0),
+        "slip_offset": _i(0, 1000),
+    },
+    "discretisation": {
+        "rho": _f(1.0, 200.0),
+        "eps_over_h": _f(0.0, 10.0, lo_open=True),
+        "blob": _choice("cortez2001", "cortez-common"),
+        "free": _BOOL,
+    },
+    "breathing": {
+        "convention": _choice("hz", "rad_per_s"),
+    },
+    "nominal": {
+        "U_B": _f(0.0),
+        "omega": _pos(),
+        "U_C": _f(0.0),
+        "Y0": _f(),
+    },
+    "figures": {
+        "grid_nx": _i(10, 4000),
+        "grid_ny": _i(10, 4000),
+        "animation_frames": _i(2, 1000),
+        "animation_format": _choice("gif", "mp4"),
+        "dpi": _i(30, 1200),
+    },
+}
+
+# Sections whose values determine the two basis fields v_c, v_b (MODEL.md §3).
+GEOMETRY_SECTIONS = ("geometry", "cilia", "discretisation")
+
+
+# --------------------------------------------------------------------------- Config
+class Config(Mapping[str, Any]):
+    """A validated, resolved configuration.
+
+    Access values as ``cfg["geometry.rho"]`` or ``cfg.section("geometry")["rho"]``.
+    A Config is immutable; :meth:`with_overrides` returns a new one.
+    """
+
+    def __init__(self, data: Mapping[str, Mapping[str, Any]], preset: str):
+        self._data = _validate_tree(data)
+        self.preset = preset
+
+    # Mapping protocol over dotted keys
+    def __getitem__(self, dotted: str) -> Any:
+        section, _, key = dotted.partition(".")
+        if section not in self._data or key not in self._data[section]:
+            raise KeyError(dotted)
+        return copy.deepcopy(self._data[section][key])
+
+    def __iter__(self):
+        for s, keys in self._data.items():
+            for k in keys:
+                yield f"{s}.{k}"
+
+    def __len__(self) -> int:
+        return sum(len(v) for v in self._data.values())
+
+    def section(self, name: str) -> dict[str, Any]:
+        """A copy of one section as a plain dict."""
+        if name not in self._data:
+            raise ConfigError(f"unknown config section {name!r}; allowed: {', '.join(SCHEMA)}")
+        return copy.deepcopy(self._data[name])
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return copy.deepcopy(self._data)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+        """A new Config with dotted ``key: value`` overrides applied and validated."""
+        data = self.to_dict()
+        for dotted, value in overrides.items():
+            section, key = _split_key(dotted)
+            data[section][key] = value
+        return Config(data, self.preset)
+
+    def hash(self, sections: Iterable[str] | None = None) -> str:
+        """SHA-256 (hex) of the canonical JSON of the given sections (all by default)."""
+        names = list(sections) if sections is not None else list(self._data)
+        sub = {s: self._data[s] for s in names}
+        blob = json.dumps(sub, sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()
+
+    def geometry_hash(self) -> str:
+        """Hash of everything that determines the basis fields (MODEL.md §3)."""
+        return self.hash(GEOMETRY_SECTIONS)
+
+    def to_toml(self) -> str:
+        """The resolved config as TOML text (loadable with ``--config``)."""
+        lines = [f"# resolved squidflow config (preset {self.preset!r})"]
+        for s, keys in self._data.items():
+            lines.append(f"\n[{s}]")
+            for k, v in keys.items():
+                lines.append(f"{k} = {_toml_value(v)}")
+        return "\n".join(lines) + "\n"
+
+    def write(self, directory: str | Path, name: str = "config.toml") -> Path:
+        """Write the resolved config beside an output (MODEL.md §9)."""
+        path = Path(directory) / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(self.to_toml())
+        return path
+
+    def __repr__(self) -> str:
+        return f"Config(preset={self.preset!r}, hash={self.hash()[:12]})"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return str(v)
+
+
+def _split_key(dotted: str) -> tuple[str, str]:
+    section, sep, key = dotted.partition(".")
+    if not sep or not key:
+        raise ConfigError(f"config key {dotted!r}: expected 'section.key', e.g. 'discretisation.rho'")
+    if section not in SCHEMA:
+        raise ConfigError(f"unknown config section {section!r} in {dotted!r}; allowed: {', '.join(SCHEMA)}")
+    if key not in SCHEMA[section]:
+        raise ConfigError(
+            f"unknown config key {dotted!r}; allowed in [{section}]: {', '.join(SCHEMA[section])}"
+        )
+    return section, key
+
+
+def _validate_tree(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for section, keys in data.items():
+        if section not in SCHEMA:
+            raise ConfigError(f"unknown config section {section!r}; allowed: {', '.join(SCHEMA)}")
+        if not isinstance(keys, Mapping):
+            raise ConfigError(f"config section {section!r} must be a table, got {keys!r}")
+        for key, value in keys.items():
+            _split_key(f"{section}.{key}")
+            out.setdefault(section, {})[key] = SCHEMA[section][key].coerce(f"{section}.{key}", value)
+    missing = [f"{s}.{k}" for s, keys in SCHEMA.items() for k in keys if k not in out.get(s, {})]
+    if missing:
+        raise ConfigError(f"config is missing keys: {', '.join(missing)}")
+    # keep schema order for stable output
+    return {s: {k: out[s][k] for k in SCHEMA[s]} for s in SCHEMA}
+
+
+# --------------------------------------------------------------------------- loading
+def _read_toml(text: str, origin: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"cannot parse {origin}: {exc}") from None
+
+
+def _preset_tree(name: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
+    if name in _seen:
+        raise ConfigError(f"preset inheritance loop: {' -> '.join(_seen + (name,))}")
+    text = resources.files("squidflow.presets").joinpath(f"{name}.toml").read_text()
+    tree = _read_toml(text, f"preset {name!r}")
+    parent = tree.pop("inherits", None)
+    if parent is None:
+        return tree
+    base = _preset_tree(parent, _seen + (name,))
+    _merge(base, tree, origin=f"preset {name!r}")
+    return base
+
+
+def _merge(base: dict[str, Any], layer: Mapping[str, Any], origin: str) -> None:
+    for section, keys in layer.items():
+        if not isinstance(keys, Mapping):
+            raise ConfigError(f"{origin}: top-level key {section!r} must be a [section] table")
+        for key, value in keys.items():
+            _split_key(f"{section}.{key}")
+            base.setdefault(section, {})[key] = value
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse one ``--set section.key=value`` override; the value is read as TOML.
+
+    Bare words that are not TOML (``blob=cortez-common``) are taken as strings.
+    """
+    dotted, sep, raw = text.partition("=")
+    dotted = dotted.strip()
+    if not sep:
+        raise ConfigError(f"override {text!r}: expected section.key=value")
+    _split_key(dotted)
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return dotted, value
+
+
+def load_config(
+    preset: str = "paper",
+    config_file: str | Path | None = None,
+    overrides: Iterable[str] | Mapping[str, Any] | None = None,
+) -> Config:
+    """Load a preset, optionally layer a TOML file and ``key=value`` overrides.
+
+    Parameters
+    ----------
+    preset
+        ``"paper"`` (default) or ``"published-code"``.
+    config_file
+        A TOML file whose sections and keys override the preset (it may set
+        ``inherits = "<preset>"`` to choose the base preset itself).
+    overrides
+        Strings ``"section.key=value"`` (as from ``--set``) or a mapping of
+        dotted keys to values, applied last.
+    """
+    if config_file is not None:
+        path = Path(config_file)
+        if not path.is_file():
+            raise ConfigError(f"--config {str(path)!r}: no such file")
+        layer = _read_toml(path.read_text(), f"config file {str(path)!r}")
+        preset = layer.pop("inherits", preset)
+        tree = _preset_tree(preset)
+        _merge(tree, layer, origin=f"config file {str(path)!r}")
+    else:
+        tree = _preset_tree(preset)
+    if overrides:
+        items = overrides.items() if isinstance(overrides, Mapping) else map(parse_override, overrides)
+        for dotted, value in items:
+            section, key = _split_key(dotted)
+            tree.setdefault(section, {})[key] = value
+    return Config(tree, preset)
+

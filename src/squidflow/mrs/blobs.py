@@ -1,0 +1,87 @@
+"""Regularised-Stokeslet blobs: the readable NumPy reference (MODEL.md §3).
+
+Each blob defines, with r = |x - x_i| and s = sqrt(r² + ε²),
+
+    u(x) = (1 / 4πμ) Σ_i [ A(r) f_i + B(r) (f_i · r) r ]
+    p(x) = (1 / 2π)  Σ_i (f_i · r) P(r)
+
+with μ = 1.  ``cortez2001`` is the blob φ_ε = 3ε³ / (2π (r² + ε²)^{5/2}) of
+Cortez (2001) in its full, divergence-free form; ``cortez-common`` is
+φ_ε = 2ε⁴ / (π (r² + ε²)³).  The pressure factors P follow from p = f · ∇G with
+ΔG = φ_ε (derivation in docs/model.md).
+
+These functions are the reference path; :mod:`squidflow.mrs.kernels` holds the
+compiled equivalents, and the tests check that the two agree to 1e-12.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["BLOBS", "blob_id", "coefficients", "velocity_reference", "pressure_reference",
+           "matrix_reference"]
+
+#: Blob names, in the order of their integer ids used by the compiled kernels.
+BLOBS = ("cortez2001", "cortez-common")
+
+
+def blob_id(name: str) -> int:
+    """Integer id of a blob name (no validation: see :mod:`squidflow.mrs.validate`)."""
+    return BLOBS.index(name)
+
+
+def coefficients(r2: np.ndarray, eps: float, blob: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A(r), B(r) and the pressure factor P(r) for squared distances ``r2``."""
+    e2 = eps * eps
+    s2 = r2 + e2
+    s = np.sqrt(s2)
+    if blob == "cortez2001":
+        se = s + eps
+        A = -np.log(se) + eps * (s + 2.0 * eps) / (se * s)
+        B = (s + 2.0 * eps) / (se * se * s)
+        P = (r2 + 2.0 * e2 + eps * s) / (s2 * s * se)
+    elif blob == "cortez-common":
+        A = -np.log(s) + e2 / s2
+        B = 1.0 / s2
+        P = (r2 + 2.0 * e2) / (s2 * s2)
+    else:  # pragma: no cover - validated at the boundary
+        raise ValueError(blob)
+    return A, B, P
+
+
+def _chunks(m: int, size: int = 2048):
+    for a in range(0, m, size):
+        yield slice(a, min(a + size, m))
+
+
+def velocity_reference(targets, sources, forces, eps, blob):
+    """Σ_i S(x, x_i) f_i at each target: (M, 2) from (M, 2), (N, 2), (N, 2)."""
+    out = np.empty_like(targets, dtype=np.float64)
+    for sl in _chunks(len(targets)):
+        d = targets[sl, None, :] - sources[None, :, :]  # (m, N, 2)
+        A, B, _ = coefficients(np.einsum("mnk,mnk->mn", d, d), eps, blob)
+        fd = np.einsum("mnk,nk->mn", d, forces)
+        out[sl] = (A[..., None] * forces[None] + (B * fd)[..., None] * d).sum(axis=1)
+    return out / (4.0 * np.pi)
+
+
+def pressure_reference(targets, sources, forces, eps, blob):
+    """p(x) at each target: (M,) from (M, 2), (N, 2), (N, 2)."""
+    out = np.empty(len(targets), dtype=np.float64)
+    for sl in _chunks(len(targets)):
+        d = targets[sl, None, :] - sources[None, :, :]
+        _, _, P = coefficients(np.einsum("mnk,mnk->mn", d, d), eps, blob)
+        out[sl] = (np.einsum("mnk,nk->mn", d, forces) * P).sum(axis=1)
+    return out / (2.0 * np.pi)
+
+
+def matrix_reference(targets, sources, eps, blob):
+    """The (2M, 2N) matrix of S(x_j, x_i), unknowns interleaved (f_1x, f_1y, f_2x, ...)."""
+    d = targets[:, None, :] - sources[None, :, :]
+    A, B, _ = coefficients(np.einsum("mnk,mnk->mn", d, d), eps, blob)
+    M, N = A.shape
+    S = np.empty((M, 2, N, 2))
+    S[:, 0, :, 0] = A + B * d[..., 0] ** 2
+    S[:, 1, :, 1] = A + B * d[..., 1] ** 2
+    S[:, 0, :, 1] = S[:, 1, :, 0] = B * d[..., 0] * d[..., 1]
+    return S.reshape(2 * M, 2 * N) / (4.0 * np.pi)

@@ -1,0 +1,100 @@
+"""Compiled (numba, parallel) regularised-Stokeslet kernels (MODEL.md §3).
+
+Same formulas as the NumPy reference in :mod:`squidflow.mrs.blobs`; blobs are
+selected by integer id (``blobs.BLOBS`` order).  No input checks here: callers
+validate at the public boundary (:mod:`squidflow.mrs.validate`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+_INV4PI = 1.0 / (4.0 * math.pi)
+_INV2PI = 1.0 / (2.0 * math.pi)
+
+
+@nb.njit(inline="always", cache=True)
+def stokeslet_coefficients(r2, eps, blob):
+    """A, B and pressure factor P at squared distance r2 (blob 0: cortez2001, 1: common)."""
+    e2 = eps * eps
+    s2 = r2 + e2
+    s = math.sqrt(s2)
+    if blob == 0:
+        se = s + eps
+        A = -math.log(se) + eps * (s + 2.0 * eps) / (se * s)
+        B = (s + 2.0 * eps) / (se * se * s)
+        P = (r2 + 2.0 * e2 + eps * s) / (s2 * s * se)
+    else:
+        A = -math.log(s) + e2 / s2
+        B = 1.0 / s2
+        P = (r2 + 2.0 * e2) / (s2 * s2)
+    return A, B, P
+
+
+@nb.njit(inline="always", cache=True)
+def velocity_at(x, y, sources, forces, eps, blob):
+    """Σ_i S(x, x_i) f_i at one point (without the 1/4π)."""
+    ux = 0.0
+    uy = 0.0
+    for i in range(sources.shape[0]):
+        dx = x - sources[i, 0]
+        dy = y - sources[i, 1]
+        A, B, _ = stokeslet_coefficients(dx * dx + dy * dy, eps, blob)
+        fx = forces[i, 0]
+        fy = forces[i, 1]
+        fd = B * (fx * dx + fy * dy)
+        ux += A * fx + fd * dx
+        uy += A * fy + fd * dy
+    return ux, uy
+
+
+@nb.njit(parallel=True, cache=True)
+def velocity_sum(targets, sources, forces, eps, blob):
+    """(M, 2) velocities at ``targets`` from Stokeslets ``forces`` at ``sources``."""
+    m = targets.shape[0]
+    out = np.empty((m, 2))
+    for j in nb.prange(m):
+        ux, uy = velocity_at(targets[j, 0], targets[j, 1], sources, forces, eps, blob)
+        out[j, 0] = ux * _INV4PI
+        out[j, 1] = uy * _INV4PI
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def pressure_sum(targets, sources, forces, eps, blob):
+    """(M,) pressures at ``targets``."""
+    m = targets.shape[0]
+    out = np.empty(m)
+    for j in nb.prange(m):
+        x = targets[j, 0]
+        y = targets[j, 1]
+        p = 0.0
+        for i in range(sources.shape[0]):
+            dx = x - sources[i, 0]
+            dy = y - sources[i, 1]
+            _, _, P = stokeslet_coefficients(dx * dx + dy * dy, eps, blob)
+            p += (forces[i, 0] * dx + forces[i, 1] * dy) * P
+        out[j] = p * _INV2PI
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def assemble_matrix(targets, sources, eps, blob, out):
+    """Fill ``out[:2M, :2N]`` with S(x_j, x_i), unknowns interleaved (f_1x, f_1y, ...)."""
+    m = targets.shape[0]
+    n = sources.shape[0]
+    for j in nb.prange(m):
+        x = targets[j, 0]
+        y = targets[j, 1]
+        for i in range(n):
+            dx = x - sources[i, 0]
+            dy = y - sources[i, 1]
+            A, B, _ = stokeslet_coefficients(dx * dx + dy * dy, eps, blob)
+            bxy = B * dx * dy * _INV4PI
+            out[2 * j, 2 * i] = (A + B * dx * dx) * _INV4PI
+            out[2 * j, 2 * i + 1] = bxy
+            out[2 * j + 1, 2 * i] = bxy
+            out[2 * j + 1, 2 * i + 1] = (A + B * dy * dy) * _INV4PI

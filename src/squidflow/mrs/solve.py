@@ -1,0 +1,123 @@
+"""The MRS solve: forces from boundary velocities (MODEL.md §3 "Solve").
+
+Unknowns are the forces f_1 … f_N (interleaved x, y) and, with ``free=True``,
+a background velocity U0 and rotation rate Ω.  For each boundary point x_j
+
+    Σ_i S(x_j, x_i) f_i − U0 − Ω (−y_j, x_j) = u_j ,
+
+with the two rows Σ f_i = 0 and the row Σ (x_i f_iy − y_i f_ix) = 0.  The field
+anywhere is u(x) = Σ_i S(x, x_i) f_i − U0 − Ω (−y, x).  The matrix is LU
+factorised once; any number of right-hand sides reuse the factors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import kernels
+from .blobs import blob_id
+
+
+def system_matrix(sources: np.ndarray, eps: float, blob: str, free: bool) -> np.ndarray:
+    """The (2N [+3]) square system matrix (inputs already validated)."""
+    n = sources.shape[0]
+    size = 2 * n + (3 if free else 0)
+    mat = np.zeros((size, size))
+    kernels.assemble_matrix(sources, sources, eps, blob_id(blob), mat)
+    if free:
+        x, y = sources[:, 0], sources[:, 1]
+        # columns of U0 (−I) and Ω (−(−y_j, x_j)) in the velocity rows
+        mat[0 : 2 * n : 2, 2 * n] = -1.0
+        mat[1 : 2 * n : 2, 2 * n + 1] = -1.0
+        mat[0 : 2 * n : 2, 2 * n + 2] = y
+        mat[1 : 2 * n : 2, 2 * n + 2] = -x
+        # constraint rows: zero net force, zero net torque
+        mat[2 * n, 0 : 2 * n : 2] = 1.0
+        mat[2 * n + 1, 1 : 2 * n : 2] = 1.0
+        mat[2 * n + 2, 0 : 2 * n : 2] = -y
+        mat[2 * n + 2, 1 : 2 * n : 2] = x
+    return mat
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Forces and rigid-motion unknowns of one MRS solve.
+
+    Attributes
+    ----------
+    sources : (N, 2) array, µm
+    forces : (N, 2) array (μ = 1; not physical forces)
+    translation : (2,) array, U0 of MODEL.md §3 (zero when ``free=False``)
+    rotation : float, Ω of MODEL.md §3 (zero when ``free=False``)
+    """
+
+    sources: np.ndarray
+    forces: np.ndarray
+    eps: float
+    blob: str
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    rotation: float = 0.0
+
+    def velocity(self, targets) -> np.ndarray:
+        """u(x) = Σ S(x, x_i) f_i − U0 − Ω (−y, x) at (M, 2) targets → (M, 2)."""
+        from . import velocity  # validated public entry point
+
+        t = np.asarray(targets, dtype=np.float64)
+        u = velocity(t, self.sources, self.forces, self.eps, blob=self.blob)
+        return rigid_correction(u, t, self.translation, self.rotation)
+
+    def pressure(self, targets) -> np.ndarray:
+        """p(x) at (M, 2) targets → (M,). The rigid part carries no pressure."""
+        from . import pressure
+
+        return pressure(targets, self.sources, self.forces, self.eps, blob=self.blob)
+
+
+def rigid_correction(u: np.ndarray, targets: np.ndarray, translation, rotation: float) -> np.ndarray:
+    """Subtract the background motion U0 + Ω (−y, x) from a velocity field (in place)."""
+    if rotation != 0.0 or np.any(translation):
+        u[:, 0] += -translation[0] + rotation * targets[:, 1]
+        u[:, 1] += -translation[1] - rotation * targets[:, 0]
+    return u
+
+
+class Factorisation:
+    """An LU-factorised MRS system for fixed sources; solves many right-hand sides.
+
+    Build with :func:`squidflow.mrs.factorise` (validated); ``lu``/``piv`` may
+    also be restored from a cache with :meth:`from_factors`.
+    """
+
+    def __init__(self, sources: np.ndarray, eps: float, blob: str, free: bool,
+                 lu: np.ndarray, piv: np.ndarray):
+        self.sources = sources
+        self.eps = eps
+        self.blob = blob
+        self.free = free
+        self.lu = lu
+        self.piv = piv
+
+    @classmethod
+    def build(cls, sources: np.ndarray, eps: float, blob: str, free: bool) -> "Factorisation":
+        mat = system_matrix(sources, eps, blob, free)
+        lu, piv = sla.lu_factor(mat, overwrite_a=True, check_finite=False)
+        return cls(sources, eps, blob, free, lu, piv)
+
+    @property
+    def n_unknowns(self) -> int:
+        return self.lu.shape[0]
+
+    def solve(self, boundary_velocity: np.ndarray) -> Solution:
+        """Forces for an (N, 2) boundary velocity (validated by the caller)."""
+        n = self.sources.shape[0]
+        rhs = np.zeros(self.n_unknowns)
+        rhs[: 2 * n] = boundary_velocity.reshape(-1)
+        x = sla.lu_solve((self.lu, self.piv), rhs, check_finite=False)
+        forces = x[: 2 * n].reshape(n, 2).copy()
+        if self.free:
+            return Solution(self.sources, forces, self.eps, self.blob,
+                            translation=x[2 * n : 2 * n + 2].copy(), rotation=float(x[2 * n + 2]))
+        return Solution(self.sources, forces, self.eps, self.blob)
