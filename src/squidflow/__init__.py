@@ -10,12 +10,18 @@ Curated public API:
 - :func:`load_config` - presets ``paper`` and ``published-code`` with overrides
 - :mod:`squidflow.mrs` - a general Method of Regularised Stokeslets
 - :func:`build_geometry`, :func:`build_flow` - the cavity and its breathing flow
+- :func:`simulate` - the bacteria, their trajectories and the colonisation metrics
 """
 
-from .cavity import CavityFlow, Geometry, build_flow, build_geometry
-from .config import Config, ConfigError, load_config
+from ._numba_cache import configure as _configure_numba_cache
+
+_configure_numba_cache()
+
+from .cavity import CavityFlow  # noqa: E402, Geometry, build_flow, build_geometry
+from .config import Config, ConfigError, load_config  # noqa: E402
+from .transport import TransportResult, simulate  # noqa: E402
 
 __version__ = "0.1.0"
 
-__all__ = ["CavityFlow", "Config", "ConfigError", "Geometry", "build_flow", "build_geometry",
-           "load_config", "__version__"]
+__all__ = ["CavityFlow", "Config", "ConfigError", "Geometry", "TransportResult", "build_flow",
+           "build_geometry", "load_config", "simulate", "__version__"]

@@ -12,8 +12,10 @@ import sys
 from pathlib import Path
 
 from .config import PRESETS, ConfigError, load_config
+from .transport import TransportError
 
 COMMANDS = {
+    "run": "the nominal simulation: metrics.json, trajectories, Figs 4 and 5",
     "flow": "breathing flow field: Fig 2, Fig 3, the breath-cycle animation and flow.json",
     "convergence": "convergence of the flow with Stokeslet density (MODEL.md §8): convergence.csv and plot",
 }
@@ -35,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    p = sub.add_parser("run", help=COMMANDS["run"], description=COMMANDS["run"])
+    _add_config_args(p, "results/run")
+    p.add_argument("--no-figures", action="store_true", help="skip Figs 4 and 5")
     p = sub.add_parser("flow", help=COMMANDS["flow"], description=COMMANDS["flow"])
     _add_config_args(p, "results/flow")
     p = sub.add_parser("convergence", help=COMMANDS["convergence"], description=COMMANDS["convergence"])
@@ -53,7 +58,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.preset, args.config, args.overrides)
         out = Path(args.out)
-        if args.command == "flow":
+        if args.command == "run":
+            from .jobs.run import run_job
+
+            run_job(cfg, out, figures=not args.no_figures)
+        elif args.command == "flow":
             from .jobs.flow import flow_job
 
             flow_job(cfg, out)
@@ -61,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
             from .jobs.convergence import convergence_job, parse_rhos
 
             convergence_job(cfg, out, rhos=parse_rhos(args.rho))
-    except (ConfigError, ValueError) as exc:
+    except (ConfigError, ValueError, TransportError) as exc:
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0

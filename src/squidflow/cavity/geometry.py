@@ -86,6 +86,24 @@ class Geometry:
         left = self.right_wall * np.array([-1.0, 1.0])
         return [self.right_wall, left]
 
+    def outline(self) -> np.ndarray:
+        """(8, 2) closed polygon of the cavity: right wall up, across the open top, left wall down."""
+        left = (self.right_wall * np.array([-1.0, 1.0]))[::-1]
+        return np.vstack([self.right_wall, left])
+
+    def contains(self, points) -> np.ndarray:
+        """True for points strictly inside the cavity outline (even-odd ray casting)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        poly = self.outline()
+        x, y = pts[:, 0], pts[:, 1]
+        inside = np.zeros(len(pts), dtype=bool)
+        for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0)):
+            crosses = (y1 > y) != (y2 > y)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xc = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
+            inside ^= crosses & (x < xc)
+        return inside
+
     def piece_of(self, index: int) -> str:
         for name, sl in self.pieces.items():
             if sl.start <= index < sl.stop:

@@ -1,0 +1,42 @@
+"""Point numba's on-disk cache at a folder keyed by the package's source.
+
+numba's cache of a compiled function is invalidated when *its own* file
+changes, not when a function it inlines from another file changes: an edited
+kernel could silently keep running its old compiled code.  squidflow therefore
+keys the whole cache by a hash of all its source files, so any change to any
+module recompiles everything once.  A user's own ``NUMBA_CACHE_DIR`` is
+respected (a subfolder keyed the same way is used inside it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+
+def source_hash() -> str:
+    root = Path(__file__).parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def configure() -> Path:
+    from .cache import default_cache_dir
+
+    user = os.environ.get("SQUIDFLOW_USER_NUMBA_CACHE_DIR")
+    if user is None:  # first import in this process tree: remember the user's own choice
+        user = os.environ.get("NUMBA_CACHE_DIR", "")
+        os.environ["SQUIDFLOW_USER_NUMBA_CACHE_DIR"] = user
+    root = Path(user) if user else default_cache_dir() / "numba"
+    path = root / f"squidflow-{source_hash()}"
+    os.environ["NUMBA_CACHE_DIR"] = str(path)
+    if "numba" in sys.modules:  # numba already imported: set its runtime config too
+        from numba.core import config
+
+        config.CACHE_DIR = str(path)
+    return path

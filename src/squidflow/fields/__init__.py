@@ -1,0 +1,13 @@
+"""Velocity evaluators for the two basis fields v_c, v_b, behind one interface.
+
+An evaluator packs its data into a fixed tuple of arrays ``(kind, f, a, g, i)``
+that the compiled integrator passes to :func:`squidflow.fields.base.basis_at`;
+one compiled integrator therefore serves every evaluator.
+
+- ``"direct"``: the exact sum over every Stokeslet (the reference).
+"""
+
+from .base import EVALUATORS, Evaluator, make_evaluator
+from .direct import DirectEvaluator
+
+__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "make_evaluator"]

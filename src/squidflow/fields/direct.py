@@ -1,0 +1,69 @@
+"""The exact evaluator: direct summation over the basis forces (MODEL.md §3)."""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..mrs.kernels import stokeslet_coefficients
+from .base import KIND_DIRECT, Evaluator, register
+
+_INV4PI = 1.0 / (4.0 * math.pi)
+
+
+@nb.njit(inline="always", cache=True)
+def direct_basis(x, y, f, a):
+    """(v_c, v_b) at one point by direct summation.
+
+    ``a`` is (N, 6): x, y, f_c (2), f_b (2); ``f`` holds eps, blob id and the
+    rigid unknowns (U0_c, Ω_c, U0_b, Ω_b) of the two basis solves.
+    """
+    eps = f[0]
+    blob = int(f[1])
+    cx = 0.0
+    cy = 0.0
+    bx = 0.0
+    by = 0.0
+    for i in range(a.shape[0]):
+        dx = x - a[i, 0]
+        dy = y - a[i, 1]
+        A, B, _ = stokeslet_coefficients(dx * dx + dy * dy, eps, blob)
+        fc = B * (a[i, 2] * dx + a[i, 3] * dy)
+        fb = B * (a[i, 4] * dx + a[i, 5] * dy)
+        cx += A * a[i, 2] + fc * dx
+        cy += A * a[i, 3] + fc * dy
+        bx += A * a[i, 4] + fb * dx
+        by += A * a[i, 5] + fb * dy
+    # u = Σ S f − U0 − Ω (−y, x)
+    cx = cx * _INV4PI - f[2] + f[4] * y
+    cy = cy * _INV4PI - f[3] - f[4] * x
+    bx = bx * _INV4PI - f[5] + f[7] * y
+    by = by * _INV4PI - f[6] - f[7] * x
+    return cx, cy, bx, by
+
+
+@register("direct")
+class DirectEvaluator(Evaluator):
+    """Exact summation over all N Stokeslets of both basis solves: O(N) per point."""
+
+    kind = KIND_DIRECT
+
+    def __init__(self, flow, cfg=None):
+        super().__init__(flow)
+        arrays = flow.basis_arrays()
+        self.a = np.ascontiguousarray(
+            np.hstack([arrays["sources"], arrays["forces_c"], arrays["forces_b"]])
+        )
+        from ..mrs.blobs import blob_id
+
+        self.f = np.r_[flow.geometry.eps, float(blob_id(flow.cilia.blob)), arrays["rigid_c"],
+                       arrays["rigid_b"]].astype(np.float64)
+
+    def pack(self):
+        return (self.kind, self.f, self.a, _EMPTY_G, _EMPTY_I)
+
+
+_EMPTY_G = np.zeros((1, 1, 1, 1))
+_EMPTY_I = np.zeros((1, 1), dtype=np.int64)

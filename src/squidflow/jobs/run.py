@@ -1,0 +1,78 @@
+"""``squidflow run``: the nominal simulation, its metrics, trajectories and Figs 4–5."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..cavity import build_flow
+from ..config import Config
+from ..progress import bar, stage
+from ..transport import simulate
+
+
+def _save_npz(path: Path, **arrays) -> None:
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+
+
+def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool = True) -> dict:
+    """Nominal run for ``cfg``: writes metrics.json, trajectories.npz, config.toml and Figs 4–5.
+
+    Returns the metrics dict written to ``metrics.json``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg.write(out_dir)
+    t0 = time.perf_counter()
+    with stage(f"flow for preset {cfg.preset!r} (geometry, factorisation, caches)", verbose):
+        flow = build_flow(cfg)
+    setup_s = time.perf_counter() - t0
+    n = cfg["transport.n_bacteria"]
+
+    pbar, cb = bar(n, "nominal run", "bacteria", verbose)
+    with pbar:
+        res = simulate(cfg, flow=flow, progress=cb)
+    fig_cycles = cfg["transport.figure_cycles"]
+    t1 = time.perf_counter()
+    with stage(f"trajectories for the figures ({fig_cycles:g} cycles, breathing and steady)", verbose):
+        fig = simulate(cfg, flow=flow, cycles=fig_cycles)
+        steady = simulate(cfg, flow=flow, cycles=fig_cycles, steady=True)
+    figure_runs_s = time.perf_counter() - t1
+
+    metrics = res.metrics_dict()
+    metrics["preset"] = cfg.preset
+    metrics["config_hash"] = cfg.hash()
+    metrics["evaluator"] = cfg["flow.evaluator"]
+    metrics["n_stokeslets"] = flow.geometry.n_stokeslets
+    metrics["cache_status"] = flow.cache_status
+    metrics["timing"] = {
+        "setup_s": setup_s,
+        "simulate_s": res.timing["simulate_s"] + res.timing["setup_s"],
+        "figure_runs_s": figure_runs_s,
+    }
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    _save_npz(
+        out_dir / "trajectories.npz",
+        times=res.times, positions=res.positions, raster=res.raster, starts=res.starts,
+        total_s=res.total_s, longest_s=res.longest_s, tau_tot_s=res.tau_tot_s, tau_max_s=res.tau_max_s,
+        horizon_s=res.horizon_s, centres=res.centres, zone_radius=res.zone_radius,
+        appendage_radius=flow.geometry.radius,
+        params=np.array([res.params[k] for k in ("U_B", "omega", "U_C", "Y0")]),
+        fig_times=fig.times, fig_positions=fig.positions, fig_horizon_s=fig.horizon_s,
+        steady_times=steady.times, steady_positions=steady.positions,
+        wall_right=flow.geometry.right_wall, inlet_width=flow.geometry.inlet_width,
+    )
+    if figures:
+        with stage("Figs 4 and 5", verbose):
+            from ..figures.transport import render_run_figures
+
+            render_run_figures(out_dir, cfg=cfg, flow=flow)
+    if verbose:
+        print(f"[squidflow] tau_tot = {res.tau_tot_s:.4f} s, tau_max = {res.tau_max_s:.4f} s "
+              f"(horizon {res.horizon_s:.3g} s); results in {out_dir}")
+    return metrics

@@ -1,0 +1,5 @@
+"""Bacterial transport: compiled Dormand–Prince integration with contact repulsion (MODEL.md §4)."""
+
+from .run import PARAMETERS, TransportError, TransportResult, horizon, simulate, start_positions
+
+__all__ = ["PARAMETERS", "TransportError", "TransportResult", "horizon", "simulate", "start_positions"]

@@ -1,0 +1,493 @@
+"""Compiled Dormand–Prince 5(4) transport of bacteria with on-the-fly zone metrics.
+
+Model (MODEL.md §4):
+
+    dx/dt = U_C v_c(x) + U_B a(t) v_b(x)
+            + k (R + R_p − |x − x_a|) (x − x_a)/|x − x_a| · H(R + R_p − |x − x_a|)
+
+with x_a the centre of the nearest appendage and a(t) = ½(1 + cos w t).
+
+Two drivers:
+
+* :func:`integrate_tasks` - every (bacterium, parameter set) pair is an
+  independent ODE with its own step-size control (the ``paper`` mode).  Tasks
+  run in parallel (``prange``); each task's arithmetic does not depend on the
+  others, so results are independent of the thread count and of the batch split.
+* :func:`integrate_coupled` - all bacteria of one parameter set as one coupled
+  system with one step size and MATLAB ``ode45``'s error norm and controller
+  (the ``published-code`` mode, MODEL.md §10).
+
+Zone metrics (MODEL.md §5) are computed inside the step loop from the dense
+output: entry/exit times are roots of g(t) = min_a |x(t) − x_a| − r_zone, found
+by sampling g at ``N_SUB`` + 1 points of each accepted step and refining every
+sign change with the Illinois method.  Sampled metrics (MODEL.md §10) are
+taken at given sample times from the same dense output.
+
+Status codes: 0 ok, 1 step budget exhausted, 2 non-finite state, 3 step size
+underflow.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..fields.base import basis_at
+from .dopri5 import A, B, C, E, MAX_FACTOR, MIN_FACTOR, SAFETY, dense_coefficients, dense_eval
+
+OK, MAX_STEPS, NON_FINITE, STEP_UNDERFLOW = 0, 1, 2, 3
+STATUS_TEXT = {OK: "ok", MAX_STEPS: "step budget exhausted", NON_FINITE: "non-finite state",
+               STEP_UNDERFLOW: "step size underflow"}
+
+N_SUB = 4  # sub-samples of g per step for zone crossings
+ROOT_TOL = 1e-13  # relative tolerance in θ for crossing times
+
+
+# ----------------------------------------------------------------------------- model
+@nb.njit(inline="always", cache=True)
+def nearest_centre(x, y, centres):
+    """Index of, and distance to, the nearest appendage centre."""
+    best = 0
+    bd2 = 1e300
+    for m in range(centres.shape[0]):
+        dx = x - centres[m, 0]
+        dy = y - centres[m, 1]
+        d2 = dx * dx + dy * dy
+        if d2 < bd2:
+            bd2 = d2
+            best = m
+    return best, math.sqrt(bd2)
+
+
+@nb.njit(inline="always", cache=True)
+def contact_velocity(x, y, centres, contact_r, k):
+    """Outward push k (R + R_p − d) (x − x_a)/d inside the contact radius (MODEL.md §4)."""
+    m, d = nearest_centre(x, y, centres)
+    if d < contact_r and d > 0.0:
+        s = k * (contact_r - d) / d
+        return s * (x - centres[m, 0]), s * (y - centres[m, 1])
+    return 0.0, 0.0
+
+
+@nb.njit(inline="always", cache=True)
+def rhs(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i):
+    """dx/dt at one bacterium (MODEL.md §4)."""
+    cx, cy, bx, by = basis_at(x, y, kind, f, a, g, i)
+    wb = U_B * 0.5 * (1.0 + math.cos(w * t))
+    px, py = contact_velocity(x, y, centres, contact_r, k)
+    return U_C * cx + wb * bx + px, U_C * cy + wb * by + py
+
+
+@nb.njit(inline="always", cache=True)
+def zone_g(x, y, centres, zone_r):
+    """g = distance to the nearest appendage centre − zone radius (≤ 0: in the zone)."""
+    _, d = nearest_centre(x, y, centres)
+    return d - zone_r
+
+
+@nb.njit(cache=True)
+def _crossing(x0, y0, Q, th_a, g_a, th_b, g_b, centres, zone_r):
+    """θ ∈ (th_a, th_b] where g changes sign (Illinois method on the dense output)."""
+    side = 0
+    for _ in range(100):
+        th = (th_a * g_b - th_b * g_a) / (g_b - g_a)
+        if not (th > th_a and th < th_b):
+            th = 0.5 * (th_a + th_b)
+        x, y = dense_eval(x0, y0, Q, th)
+        gm = zone_g(x, y, centres, zone_r)
+        if (gm > 0.0) == (g_b > 0.0):
+            th_b, g_b = th, gm
+            if side == -1:
+                g_a *= 0.5
+            side = -1
+        else:
+            th_a, g_a = th, gm
+            if side == 1:
+                g_b *= 0.5
+            side = 1
+        if th_b - th_a < ROOT_TOL:
+            break
+    # the crossing lies in [th_a, th_b]; th_b is on the far side
+    return th_b
+
+
+@nb.njit(cache=True)
+def zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total, longest, n_ev, ev_out, centres, zone_r):
+    """Zone crossings within one accepted step [t, t + h] from its dense output.
+
+    ``gz`` is g at the step start.  Returns the updated
+    (g at the step end, entry time of the current stay, total, longest, event count).
+    """
+    th_prev = 0.0
+    g_prev = gz
+    for q in range(1, N_SUB + 1):
+        th = q / N_SUB
+        if q == N_SUB:
+            gq = zone_g(xn, yn, centres, zone_r)
+        else:
+            xq, yq = dense_eval(x, y, Q, th)
+            gq = zone_g(xq, yq, centres, zone_r)
+        if (gq <= 0.0) != (g_prev <= 0.0):
+            thc = _crossing(x, y, Q, th_prev, g_prev, th, gq, centres, zone_r)
+            tc = t + thc * h
+            if gq <= 0.0:  # entry
+                t_entry = tc
+            else:  # exit
+                dur = tc - t_entry
+                total += dur
+                if dur > longest:
+                    longest = dur
+            if n_ev < ev_out.shape[0]:
+                ev_out[n_ev] = tc
+            n_ev += 1
+        th_prev = th
+        g_prev = gq
+    return g_prev, t_entry, total, longest, n_ev
+
+
+# ----------------------------------------------------------------------------- one task
+@nb.njit(cache=True)
+def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, atol, max_steps,
+                  kind, f, a, g, i, sample_t, store, pos_out, ev_out):
+    """Integrate one bacterium over [0, T] with per-bacterium step control.
+
+    Parameters
+    ----------
+    sample_t : (m,) increasing times in [0, T] at which the position is sampled
+        (for sampled metrics, and stored in ``pos_out`` (m, 2) when ``store``)
+    ev_out : (n_ev,) buffer for zone entry/exit times (alternating, entry first)
+
+    Returns
+    -------
+    (total, longest, s_count, s_longest_run, s_final_run, n_steps, n_events, status, t_end)
+        continuous total and longest time in the zone; sampled in-zone count,
+        longest completed run and the run still open at the last sample; steps
+        taken; events recorded; status; time reached.
+    """
+    K = np.empty((7, 2))
+    Q = np.empty((2, 4))
+    t = 0.0
+    x = x0
+    y = y0
+    fx, fy = rhs(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+    # initial step (Hairer, Nørsett & Wanner II.4)
+    sx = atol + rtol * abs(x)
+    sy = atol + rtol * abs(y)
+    d0 = math.sqrt(0.5 * ((x / sx) ** 2 + (y / sy) ** 2))
+    d1 = math.sqrt(0.5 * ((fx / sx) ** 2 + (fy / sy) ** 2))
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, T)
+    f1x, f1y = rhs(t + h0, x + h0 * fx, y + h0 * fy, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+    d2 = math.sqrt(0.5 * (((f1x - fx) / sx) ** 2 + ((f1y - fy) / sy) ** 2)) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    h = min(100.0 * h0, h1, T)
+
+    total = 0.0
+    longest = 0.0
+    gz = zone_g(x, y, centres, zone_r)
+    inside = gz <= 0.0
+    t_entry = 0.0
+    n_ev = 0
+    if inside:
+        if n_ev < ev_out.shape[0]:
+            ev_out[n_ev] = 0.0
+        n_ev += 1
+    # sampled metrics
+    m = sample_t.shape[0]
+    js = 0
+    s_count = 0
+    s_run = 0
+    s_longest = 0
+
+    n_steps = 0
+    status = 0
+    K[0, 0] = fx
+    K[0, 1] = fy
+    while t < T:
+        if n_steps >= max_steps:
+            status = 1
+            break
+        if h < 1e-14 * max(1.0, abs(t)):
+            status = 3
+            break
+        last = False
+        if t + h >= T:
+            h = T - t
+            last = True
+        # stages 2..6
+        for s in range(1, 6):
+            xs = x
+            ys = y
+            for j in range(s):
+                xs += h * A[s, j] * K[j, 0]
+                ys += h * A[s, j] * K[j, 1]
+            K[s, 0], K[s, 1] = rhs(t + C[s] * h, xs, ys, U_B, U_C, w, centres, contact_r, k,
+                                   kind, f, a, g, i)
+        xn = x
+        yn = y
+        for j in range(6):
+            xn += h * B[j] * K[j, 0]
+            yn += h * B[j] * K[j, 1]
+        if not (math.isfinite(xn) and math.isfinite(yn)):
+            status = 2
+            break
+        K[6, 0], K[6, 1] = rhs(t + h, xn, yn, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+        ex = 0.0
+        ey = 0.0
+        for j in range(7):
+            ex += E[j] * K[j, 0]
+            ey += E[j] * K[j, 1]
+        ex *= h
+        ey *= h
+        sx = atol + rtol * max(abs(x), abs(xn))
+        sy = atol + rtol * max(abs(y), abs(yn))
+        err = math.sqrt(0.5 * ((ex / sx) ** 2 + (ey / sy) ** 2))
+        n_steps += 1
+        if not math.isfinite(err):
+            status = 2
+            break
+        if err > 1.0:
+            h *= max(MIN_FACTOR, SAFETY * err ** -0.2)
+            continue
+        # ---- accepted step [t, t + h]
+        t_new = T if last else t + h
+        dense_coefficients(K, h, Q)
+        gz, t_entry, total, longest, n_ev = zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total,
+                                                      longest, n_ev, ev_out, centres, zone_r)
+        # samples inside (t, t_new] (and t = 0 on the first step)
+        while js < m and sample_t[js] <= t_new:
+            th = (sample_t[js] - t) / h
+            if th < 0.0:
+                th = 0.0
+            if th > 1.0:
+                th = 1.0
+            xs, ys = dense_eval(x, y, Q, th)
+            if store:
+                pos_out[js, 0] = xs
+                pos_out[js, 1] = ys
+            if zone_g(xs, ys, centres, zone_r) <= 0.0:
+                s_count += 1
+                s_run += 1
+            else:
+                if s_run > s_longest:
+                    s_longest = s_run
+                s_run = 0
+            js += 1
+        t = t_new
+        x = xn
+        y = yn
+        K[0, 0] = K[6, 0]
+        K[0, 1] = K[6, 1]
+        fac = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** -0.2)
+        h *= fac
+    if gz <= 0.0:  # a stay still running at the end counts up to it
+        dur = t - t_entry
+        total += dur
+        if dur > longest:
+            longest = dur
+    return total, longest, s_count, s_longest, s_run, n_steps, n_ev, status, t
+
+
+# ----------------------------------------------------------------------------- batches
+@nb.njit(parallel=True, cache=True)
+def integrate_tasks(starts, params, centres, contact_r, k, zone_r, rtol, atol, max_steps,
+                    kind, f, a, g, i, sample_t, store, pos_out, ev_out, res_f, res_i):
+    """Integrate independent tasks in parallel.
+
+    Parameters
+    ----------
+    starts : (n, 2) start positions
+    params : (n, 4) per task: U_B, U_C, w (angular rate, rad/s), T (horizon, s)
+    sample_t : (m,) sample times (each task uses those ≤ its T)
+    pos_out : (n, m, 2) sampled positions (written when ``store``)
+    ev_out : (n, n_ev) zone event times
+    res_f : (n, 3) out: total, longest, t_end
+    res_i : (n, 6) out: s_count, s_longest_run, s_final_run, n_steps, n_events, status
+    """
+    for q in nb.prange(starts.shape[0]):
+        r = integrate_one(starts[q, 0], starts[q, 1], params[q, 3], params[q, 0], params[q, 1],
+                          params[q, 2], centres, contact_r, k, zone_r, rtol, atol, max_steps,
+                          kind, f, a, g, i, sample_t, store, pos_out[q], ev_out[q])
+        res_f[q, 0] = r[0]
+        res_f[q, 1] = r[1]
+        res_f[q, 2] = r[8]
+        res_i[q, 0] = r[2]
+        res_i[q, 1] = r[3]
+        res_i[q, 2] = r[4]
+        res_i[q, 3] = r[5]
+        res_i[q, 4] = r[6]
+        res_i[q, 5] = r[7]
+
+
+# ----------------------------------------------------------------------------- coupled
+@nb.njit(cache=True)
+def _rhs_all(t, X, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i, out):
+    for b in range(X.shape[0]):
+        out[b, 0], out[b, 1] = rhs(t, X[b, 0], X[b, 1], U_B, U_C, w, centres, contact_r, k,
+                                   kind, f, a, g, i)
+
+
+@nb.njit(cache=True)
+def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rtol, atol, max_steps,
+                      kind, f, a, g, i, sample_t, pos_out, ev_out, res_f, res_i):
+    """All bacteria as one coupled system, MATLAB ``ode45`` style (MODEL.md §10).
+
+    Error: err = h ‖(Σ E_j K_j) / max(|y|, |y_new|, atol/rtol)‖_∞, accepted when
+    err ≤ rtol; controller and initial step as in ``ode45`` (hmax = T/10).
+    Positions at ``sample_t`` are written to ``pos_out`` (n, m, 2); zone
+    events to ``ev_out`` (n, n_ev); per bacterium ``res_f`` (n, 3) gets
+    total, longest, t_end and ``res_i`` (n, 6) the event count in column 4 and
+    the status in column 5 (the layout of :func:`integrate_tasks`).
+
+    Returns (n_steps, status, t_end, index of the first non-finite bacterium or −1).
+    """
+    n = starts.shape[0]
+    K = np.empty((7, n, 2))
+    Xs = np.empty((n, 2))
+    Xn = np.empty((n, 2))
+    X = starts.copy()
+    threshold = atol / rtol
+    power = 0.2
+    hmax = 0.1 * T
+    t = 0.0
+    _rhs_all(t, X, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i, K[0])
+    rh = 0.0
+    for b in range(n):
+        for d in range(2):
+            v = abs(K[0, b, d]) / max(abs(X[b, d]), threshold)
+            if v > rh:
+                rh = v
+    rh /= 0.8 * rtol ** power
+    absh = min(hmax, T)
+    if absh * rh > 1.0:
+        absh = 1.0 / rh
+    m = sample_t.shape[0]
+    js = 0
+    while js < m and sample_t[js] <= 0.0:
+        for b in range(n):
+            pos_out[b, js, 0] = X[b, 0]
+            pos_out[b, js, 1] = X[b, 1]
+        js += 1
+    gz = np.empty(n)
+    t_entry = np.zeros(n)
+    total = np.zeros(n)
+    longest = np.zeros(n)
+    n_ev = np.zeros(n, dtype=np.int64)
+    for b in range(n):
+        gz[b] = zone_g(X[b, 0], X[b, 1], centres, zone_r)
+        if gz[b] <= 0.0:
+            if ev_out.shape[1] > 0:
+                ev_out[b, 0] = 0.0
+            n_ev[b] = 1
+    n_steps = 0
+    status = 0
+    bad = -1
+    done = False
+    Qb = np.empty((2, 4))
+    Kb = np.empty((7, 2))
+    while not done:
+        hmin = max(16.0 * 2.220446049250313e-16 * abs(t), 1e-300)
+        absh = min(hmax, max(hmin, absh))
+        h = absh
+        if 1.1 * absh >= T - t:
+            h = T - t
+            absh = h
+            done = True
+        nofailed = True
+        while True:
+            if n_steps >= max_steps:
+                status = 1
+                break
+            for s in range(1, 6):
+                for b in range(n):
+                    for d in range(2):
+                        v = X[b, d]
+                        for j in range(s):
+                            v += h * A[s, j] * K[j, b, d]
+                        Xs[b, d] = v
+                _rhs_all(t + C[s] * h, Xs, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i, K[s])
+            finite = True
+            for b in range(n):
+                for d in range(2):
+                    v = X[b, d]
+                    for j in range(6):
+                        v += h * B[j] * K[j, b, d]
+                    Xn[b, d] = v
+                    if not math.isfinite(v) and finite:
+                        finite = False
+                        bad = b
+            if not finite:
+                status = 2
+                break
+            _rhs_all(t + h, Xn, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i, K[6])
+            err = 0.0
+            for b in range(n):
+                for d in range(2):
+                    e = 0.0
+                    for j in range(7):
+                        e += E[j] * K[j, b, d]
+                    v = abs(e) / max(abs(X[b, d]), abs(Xn[b, d]), threshold)
+                    if v > err:
+                        err = v
+            err *= absh
+            n_steps += 1
+            if err > rtol:
+                if absh <= hmin:
+                    status = 3
+                    break
+                if nofailed:
+                    nofailed = False
+                    absh = max(hmin, absh * max(0.1, 0.8 * (rtol / err) ** power))
+                else:
+                    absh = max(hmin, 0.5 * absh)
+                h = absh
+                done = False
+            else:
+                break
+        if status != 0:
+            break
+        t_new = T if done else t + h
+        js_end = js
+        while js_end < m and sample_t[js_end] <= t_new:
+            js_end += 1
+        for b in range(n):
+            for j in range(7):
+                Kb[j, 0] = K[j, b, 0]
+                Kb[j, 1] = K[j, b, 1]
+            dense_coefficients(Kb, h, Qb)
+            for q in range(js, js_end):
+                th = min(1.0, max(0.0, (sample_t[q] - t) / h))
+                pos_out[b, q, 0], pos_out[b, q, 1] = dense_eval(X[b, 0], X[b, 1], Qb, th)
+            gz[b], t_entry[b], total[b], longest[b], n_ev[b] = zone_step(
+                X[b, 0], X[b, 1], Xn[b, 0], Xn[b, 1], Qb, t, h, gz[b], t_entry[b], total[b],
+                longest[b], n_ev[b], ev_out[b], centres, zone_r)
+        js = js_end
+        t = t_new
+        for b in range(n):
+            for d in range(2):
+                X[b, d] = Xn[b, d]
+                K[0, b, d] = K[6, b, d]
+        if nofailed:
+            temp = 1.25 * (err / rtol) ** power
+            if temp > 0.2:
+                absh = absh / temp
+            else:
+                absh = 5.0 * absh
+    for b in range(n):
+        if gz[b] <= 0.0:  # a stay still running at the end counts up to it
+            dur = t - t_entry[b]
+            total[b] += dur
+            if dur > longest[b]:
+                longest[b] = dur
+        res_f[b, 0] = total[b]
+        res_f[b, 1] = longest[b]
+        res_f[b, 2] = t
+        res_i[b, 3] = n_steps
+        res_i[b, 4] = n_ev[b]
+        res_i[b, 5] = status
+    return n_steps, status, t, bad

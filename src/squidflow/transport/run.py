@@ -1,0 +1,273 @@
+"""The nominal simulation from Python: one call returns metrics, trajectories and raster.
+
+>>> from squidflow import load_config, simulate
+>>> res = simulate(load_config("paper"))          # doctest: +SKIP
+>>> res.tau_tot, res.tau_max                      # doctest: +SKIP
+
+The CLI command ``squidflow run`` is a thin layer over :func:`simulate`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from .. import metrics as M
+from ..cavity import breathing
+from ..cavity.flow import CavityFlow, build_flow
+from ..config import Config
+from ..fields import make_evaluator
+from . import integrator as I
+
+__all__ = ["PARAMETERS", "TransportError", "TransportResult", "horizon", "simulate", "start_positions",
+           "validate_params"]
+
+#: The four swept parameters (MODEL.md §6).
+PARAMETERS = ("U_B", "omega", "U_C", "Y0")
+
+EVENT_CAPACITY = 4096  # zone events kept per bacterium for the raster
+
+
+class TransportError(RuntimeError):
+    """A bacterium's integration failed (non-finite state, step budget, step underflow)."""
+
+
+@dataclass
+class TransportResult:
+    """Result of one simulation of the bacteria for one parameter set.
+
+    Attributes
+    ----------
+    params : dict U_B, omega, U_C, Y0
+    horizon_s : T, s
+    starts : (n, 2) start positions, µm
+    total_s, longest_s : (n,) per-bacterium total time in the zone and longest stay, s
+    tau_tot_s, tau_max_s : τ_tot and τ_max, s (MODEL.md §5)
+    times : (m,) output times, s;  positions : (n, m, 2) µm
+    raster : (n, m) bool, in the zone at each output time
+    events : list of n arrays of alternating zone entry/exit times, s
+    n_steps : (n,) steps taken (shared in coupled mode)
+    timing : dict of seconds
+    """
+
+    params: dict
+    horizon_s: float
+    starts: np.ndarray
+    total_s: np.ndarray
+    longest_s: np.ndarray
+    tau_tot_s: float
+    tau_max_s: float
+    times: np.ndarray
+    positions: np.ndarray
+    raster: np.ndarray
+    events: list
+    n_steps: np.ndarray
+    method: str
+    zone_radius: float
+    centres: np.ndarray
+    steady: bool = False
+    timing: dict = field(default_factory=dict)
+
+    def metrics_dict(self) -> dict:
+        """The metrics as plain JSON-ready values."""
+        return {
+            "tau_tot_s": self.tau_tot_s,
+            "tau_max_s": self.tau_max_s,
+            "horizon_s": self.horizon_s,
+            "n_bacteria": int(len(self.starts)),
+            "method": self.method,
+            "params": dict(self.params),
+            "per_bacterium": {
+                "x0_um": self.starts[:, 0].tolist(),
+                "total_s": self.total_s.tolist(),
+                "longest_s": self.longest_s.tolist(),
+                "n_steps": self.n_steps.tolist(),
+            },
+            "timing": dict(self.timing),
+        }
+
+
+# ----------------------------------------------------------------------------- inputs
+def validate_params(cfg: Config, params: Mapping[str, float] | None) -> dict:
+    """Nominal values (``[nominal]``) updated by ``params``; checked once here."""
+    out = cfg.section("nominal")
+    for key, value in (params or {}).items():
+        if key not in PARAMETERS:
+            raise ValueError(f"params: unknown parameter {key!r}; allowed: {', '.join(PARAMETERS)}")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"params[{key!r}]: expected a number, got {value!r}") from None
+        if not np.isfinite(v):
+            raise ValueError(f"params[{key!r}]: got {value!r}; allowed: a finite number")
+        out[key] = v
+    if out["omega"] <= 0:
+        raise ValueError(f"params['omega']: got {out['omega']!r}; allowed: a number > 0")
+    for key in ("U_B", "U_C"):
+        if out[key] < 0:
+            raise ValueError(f"params[{key!r}]: got {out[key]!r}; allowed: a number >= 0")
+    return out
+
+
+def horizon(cfg: Config, omega: float, cycles: float | None = None) -> float:
+    """T for the metrics: ``horizon_cycles`` breath cycles, or the fixed horizon (MODEL.md §4, §10)."""
+    tr = cfg.section("transport")
+    if cycles is not None:
+        return float(cycles) * breathing.period(omega, cfg["breathing.convention"])
+    if tr["horizon"] == "fixed":
+        return tr["horizon_fixed_s"]
+    return tr["horizon_cycles"] * breathing.period(omega, cfg["breathing.convention"])
+
+
+def start_positions(cfg: Config, Y0: float) -> np.ndarray:
+    """(n, 2) start points: x = linspace(x_start_min, x_start_max, n), y = pair_centre.y − Y0."""
+    tr = cfg.section("transport")
+    x = np.linspace(tr["x_start_min"], tr["x_start_max"], tr["n_bacteria"])
+    y0 = cfg["geometry.pair_centre"][1] - Y0
+    return np.c_[x, np.full_like(x, y0)]
+
+
+def check_starts(flow: CavityFlow, starts: np.ndarray, contact_radius: float) -> None:
+    """Start points must lie inside the cavity and outside every appendage's contact radius."""
+    inside = flow.geometry.contains(starts)
+    for b in np.flatnonzero(~inside)[:1]:
+        raise ValueError(f"start point of bacterium {b} at {starts[b].round(3).tolist()} µm is outside the "
+                         f"cavity; start points must lie between the walls with 0 < y < top")
+    d = M.zone_distance(starts, flow.geometry.centres)
+    for b in np.flatnonzero(d < contact_radius)[:1]:
+        raise ValueError(f"start point of bacterium {b} at {starts[b].round(3).tolist()} µm is inside an "
+                         f"appendage (distance {d[b]:.2f} µm < R + R_p = {contact_radius:g} µm)")
+
+
+def _check_transport_settings(tr: dict, met: dict) -> None:
+    if tr["x_start_min"] > tr["x_start_max"]:
+        raise ValueError(f"transport.x_start_min ({tr['x_start_min']}) must be <= transport.x_start_max "
+                         f"({tr['x_start_max']})")
+
+
+# ----------------------------------------------------------------------------- simulate
+def simulate(
+    cfg: Config,
+    *,
+    flow: CavityFlow | None = None,
+    params: Mapping[str, float] | None = None,
+    cycles: float | None = None,
+    output_interval: float | None = None,
+    steady: bool = False,
+    progress=None,
+) -> TransportResult:
+    """Simulate the bacteria for one parameter set (MODEL.md §4–§5).
+
+    Parameters
+    ----------
+    cfg : validated Config
+    flow : a solved CavityFlow for ``cfg`` (built, or loaded from the cache, if omitted)
+    params : any of U_B, omega, U_C, Y0 (others nominal)
+    cycles : integrate this many breath cycles instead of the metric horizon
+        (e.g. ``transport.figure_cycles`` for trajectory figures); the metrics
+        are then over that span
+    output_interval : s between saved positions (default ``transport.output_interval``)
+    steady : freeze the breathing at exhale, a(t) = 1 (Fig 4A); the horizon still
+        follows ω
+    progress : optional callable ``progress(done, total)`` called as groups of
+        bacteria finish (independent mode)
+
+    Returns
+    -------
+    TransportResult
+    """
+    t0 = time.perf_counter()
+    p = validate_params(cfg, params)
+    tr, met = cfg.section("transport"), cfg.section("metrics")
+    _check_transport_settings(tr, met)
+    if flow is None:
+        flow = build_flow(cfg)
+    ev = make_evaluator(cfg["flow.evaluator"], flow, cfg)
+    kind, f, a, g, i = ev.pack()
+    geom = flow.geometry
+    R = geom.radius
+    contact_r = R + tr["particle_radius"]
+    zone_r = R + met["zone_margin"]
+    centres = np.ascontiguousarray(geom.centres)
+    starts = start_positions(cfg, p["Y0"])
+    check_starts(flow, starts, contact_r)
+    T = horizon(cfg, p["omega"], cycles)
+    w = 0.0 if steady else breathing.angular_rate(p["omega"], cfg["breathing.convention"])
+    dt_out = output_interval if output_interval is not None else tr["output_interval"]
+    if not dt_out > 0:
+        raise ValueError(f"output_interval: got {dt_out!r}; allowed: a number > 0")
+
+    # saved times: output grid plus the metric samples (MODEL.md §10), merged
+    out_t = np.arange(int(np.floor(T / dt_out + 1e-9)) + 1) * dt_out
+    smp_t = np.arange(int(np.floor(T / met["sample_interval"] + 1e-9)) + 1) * met["sample_interval"]
+    all_t = np.concatenate([out_t, smp_t])
+    order = np.argsort(all_t, kind="stable")
+    sample_t = np.ascontiguousarray(all_t[order])
+    n, m = len(starts), len(sample_t)
+    pos = np.zeros((n, m, 2))
+    ev_out = np.zeros((n, EVENT_CAPACITY))
+    res_f = np.zeros((n, 3))
+    res_i = np.zeros((n, 6), dtype=np.int64)
+    setup_s = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    bad = -1
+    if tr["integration"] == "coupled":
+        _, _, _, bad = I.integrate_coupled(
+            starts, p["U_B"], p["U_C"], w, T, centres, contact_r, tr["contact_k"], zone_r,
+            tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_out, res_f, res_i)
+    else:
+        params_arr = np.tile([p["U_B"], p["U_C"], w, T], (n, 1))
+        # groups of bacteria for the progress display; results do not depend on the split
+        step = n if progress is None else max(1, min(n, 10))
+        for lo in range(0, n, step):
+            sl = slice(lo, min(n, lo + step))
+            I.integrate_tasks(starts[sl], params_arr[sl], centres, contact_r, tr["contact_k"], zone_r,
+                              tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, True,
+                              pos[sl], ev_out[sl], res_f[sl], res_i[sl])
+            if progress is not None:
+                progress(sl.stop, n)
+    _raise_on_failure(starts, res_f, res_i, bad)
+
+    inv = np.empty(m, dtype=np.int64)
+    inv[order] = np.arange(m)
+    positions = pos[:, inv[: len(out_t)]]
+    samples = pos[:, inv[len(out_t):]]
+    n_ev = res_i[:, 4]
+    if np.any(n_ev > EVENT_CAPACITY):
+        raise TransportError(f"a bacterium crossed the zone boundary more than {EVENT_CAPACITY} times; "
+                             "the raster cannot be built")
+    events = [ev_out[b, : n_ev[b]].copy() for b in range(n)]
+    if met["method"] == "continuous":
+        total, longest = res_f[:, 0].copy(), res_f[:, 1].copy()
+        raster = M.raster_from_events(events, out_t, T)
+    else:
+        flags = M.in_zone(samples, centres, zone_r)
+        total, longest = M.sampled_metrics(flags, met["sample_interval"], met["streak_bug"])
+        raster = M.in_zone(positions, centres, zone_r)
+    tau_tot, tau_max = M.aggregate(total, longest)
+    simulate_s = time.perf_counter() - t1
+    if not (np.isfinite(tau_tot) and np.isfinite(tau_max)):  # pragma: no cover - guarded above
+        raise TransportError("a metric is not finite")
+    return TransportResult(
+        params=p, horizon_s=T, starts=starts, total_s=total, longest_s=longest,
+        tau_tot_s=tau_tot, tau_max_s=tau_max, times=out_t, positions=positions, raster=raster,
+        events=events, n_steps=res_i[:, 3].copy(), method=met["method"], zone_radius=zone_r,
+        centres=centres, steady=steady, timing={"setup_s": setup_s, "simulate_s": simulate_s},
+    )
+
+
+def _raise_on_failure(starts, res_f, res_i, bad: int) -> None:
+    status = res_i[:, 5]
+    failed = np.flatnonzero(status != I.OK)
+    if len(failed) == 0:
+        return
+    b = bad if bad >= 0 else int(failed[0])
+    code = int(status[b])
+    raise TransportError(
+        f"bacterium {b} (start x = {starts[b, 0]:.3f} µm): {I.STATUS_TEXT[code]} at t = {res_f[b, 2]:.6g} s; "
+        "no metrics were written"
+    )
