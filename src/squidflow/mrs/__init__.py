@@ -27,7 +27,7 @@ import numpy as np
 
 from . import kernels, validate
 from .blobs import BLOBS, blob_id
-from .solve import Factorisation, Solution
+from .system import Factorisation, Solution
 
 __all__ = ["BLOBS", "Factorisation", "Solution", "factorise", "pressure", "solve", "velocity"]
 

@@ -17,8 +17,15 @@ from .blobs import BLOBS
 def points(name: str, value, *, allow_empty: bool = False) -> np.ndarray:
     """An (n, 2) finite float64 array (C-contiguous copy if needed)."""
     try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+        raw = np.asarray(value)
+        if np.iscomplexobj(raw):
+            raise ValueError(f"{name}: expected real numbers, got complex values")
+        arr = raw.astype(np.float64, copy=False)
+    except ValueError as exc:
+        if "complex" in str(exc):
+            raise
+        raise ValueError(f"{name}: expected an (n, 2) array of numbers, got {type(value).__name__}") from None
+    except TypeError:
         raise ValueError(f"{name}: expected an (n, 2) array of numbers, got {type(value).__name__}") from None
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ValueError(f"{name}: expected shape (n, 2), got {arr.shape}")
@@ -40,6 +47,8 @@ def same_length(name: str, arr: np.ndarray, other_name: str, other: np.ndarray) 
 
 def eps(value) -> float:
     """ε: a finite positive scalar."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ValueError(f"eps: expected a positive number, got {value!r}")
     try:
         e = float(value)
     except (TypeError, ValueError):

@@ -110,8 +110,12 @@ class Factorisation:
     def n_unknowns(self) -> int:
         return self.lu.shape[0]
 
-    def solve(self, boundary_velocity: np.ndarray) -> Solution:
-        """Forces for an (N, 2) boundary velocity (validated by the caller)."""
+    def solve(self, boundary_velocity) -> Solution:
+        """Forces for an (N, 2) boundary velocity."""
+        from . import validate
+
+        boundary_velocity = validate.points("boundary_velocity", boundary_velocity)
+        validate.same_length("boundary_velocity", boundary_velocity, "sources", self.sources)
         n = self.sources.shape[0]
         rhs = np.zeros(self.n_unknowns)
         rhs[: 2 * n] = boundary_velocity.reshape(-1)
