@@ -21,7 +21,7 @@ from ..cache import ArrayCache
 from ..config import Config
 from ..mrs import kernels
 from ..mrs.blobs import blob_id
-from ..mrs.solve import Factorisation, Solution, rigid_correction
+from ..mrs.system import Factorisation, Solution, rigid_correction
 from . import boundary, breathing
 from .geometry import Geometry, build_geometry
 

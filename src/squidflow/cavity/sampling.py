@@ -1,0 +1,282 @@
+"""The breathing flow sampled for figures and measurements (MODEL.md §3, §7).
+
+Pure numerics: no plotting, no files.
+
+* :func:`sample_grid` evaluates the two basis fields v_c, v_b ONCE on a regular
+  grid; :meth:`FieldGrid.velocity` then gives any phase by linearity,
+  u = U_C v_c + U_B a(t) v_b (MODEL.md §3 "Linearity").
+* :func:`inside_cavity` is the fluid region of the figures: inside the cavity
+  outline (:meth:`Geometry.contains`: the two wall polylines closed by the inlet
+  y = 0 and the open top), with 0 < y < top, and outside every appendage circle
+  of physical radius R.
+* :func:`measure_peaks` gives the peak speeds of ``flow.json`` (inlet, appendage
+  surfaces, narrow section) with their definitions, and the narrow-section
+  profile with its deviation from a parabola.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import breathing
+from .flow import CavityFlow
+from .geometry import Geometry
+
+__all__ = [
+    "FieldGrid",
+    "PeakSpeeds",
+    "combine",
+    "grid_axes",
+    "in_appendage",
+    "inside_cavity",
+    "measure_peaks",
+    "phase_times",
+    "reversed_fraction",
+    "sample_grid",
+]
+
+
+# --------------------------------------------------------------------------- region
+def in_appendage(geom: Geometry, points) -> np.ndarray:
+    """(M,) True where a point is within the physical radius R of an appendage centre."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    d2 = ((pts[:, None, :] - geom.centres[None, :, :]) ** 2).sum(axis=-1)
+    return (d2 <= geom.radius**2).any(axis=1)
+
+
+def inside_cavity(geom: Geometry, points) -> np.ndarray:
+    """(M,) True for fluid points of the cavity: inside the walls, 0 < y < top, outside every R-circle."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    top = float(geom.right_wall[-1, 1])
+    y = pts[:, 1]
+    return geom.contains(pts) & (y > 0.0) & (y < top) & ~in_appendage(geom, pts)
+
+
+# --------------------------------------------------------------------------- grid
+def grid_axes(geom: Geometry, nx: int, ny: int, *, margin: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+    """Regular grid axes over the cavity: x ∈ ±(max wall |x| + margin), y ∈ [0, top], µm.
+
+    For the ``paper`` preset this is x ∈ [−520, 520], y ∈ [0, 1477].
+    """
+    half = float(np.abs(geom.right_wall[:, 0]).max()) + margin
+    top = float(geom.right_wall[-1, 1])
+    return np.linspace(-half, half, nx), np.linspace(0.0, top, ny)
+
+
+def combine(v_c: np.ndarray, v_b: np.ndarray, a, U_B: float, U_C: float) -> np.ndarray:
+    """u = U_C v_c + U_B a v_b (MODEL.md §3); shapes broadcast, µm/s."""
+    return U_C * v_c + (U_B * np.asarray(a, dtype=float)) * v_b
+
+
+@dataclass(frozen=True)
+class FieldGrid:
+    """The two basis fields on a regular grid.
+
+    Attributes
+    ----------
+    x : (nx,) grid x, µm
+    y : (ny,) grid y, µm
+    v_c, v_b : (ny, nx, 2) basis velocities (U_C = 1 and U_B = 1, a = 1), µm/s per unit
+        strength, at every grid point (also outside the cavity)
+    inside : (ny, nx) bool, :func:`inside_cavity` at the grid points
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    v_c: np.ndarray
+    v_b: np.ndarray
+    inside: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.inside.shape
+
+    def points(self) -> np.ndarray:
+        """(ny·nx, 2) grid points in row-major (y, x) order."""
+        X, Y = np.meshgrid(self.x, self.y)
+        return np.c_[X.ravel(), Y.ravel()]
+
+    def velocity(self, a: float, U_B: float, U_C: float, *, masked: bool = True) -> np.ndarray:
+        """(ny, nx, 2) u = U_C v_c + U_B a v_b; NaN outside the cavity when ``masked``."""
+        u = combine(self.v_c, self.v_b, a, U_B, U_C)
+        if masked:
+            u = np.where(self.inside[..., None], u, np.nan)
+        return u
+
+    def speed(self, a: float, U_B: float, U_C: float, *, masked: bool = True) -> np.ndarray:
+        """(ny, nx) |u|, NaN outside the cavity when ``masked``."""
+        u = self.velocity(a, U_B, U_C, masked=masked)
+        return np.hypot(u[..., 0], u[..., 1])
+
+
+def sample_grid(flow: CavityFlow, nx: int, ny: int, *, margin: float = 20.0) -> FieldGrid:
+    """Evaluate v_c and v_b once on the :func:`grid_axes` grid (two Stokeslet sums)."""
+    x, y = grid_axes(flow.geometry, nx, ny, margin=margin)
+    X, Y = np.meshgrid(x, y)
+    pts = np.c_[X.ravel(), Y.ravel()]
+    v_c, v_b = flow.basis_velocity(pts)
+    inside = inside_cavity(flow.geometry, pts)
+    return FieldGrid(x, y, v_c.reshape(ny, nx, 2), v_b.reshape(ny, nx, 2), inside.reshape(ny, nx))
+
+
+def phase_times(amplitudes, omega: float, convention: str) -> np.ndarray:
+    """Times in the first half cycle at which a(t) takes the given values in [0, 1].
+
+    a(t) = ½ (1 + cos w t) (MODEL.md §3) gives t = arccos(2a − 1) / w.
+    """
+    a = np.asarray(amplitudes, dtype=float)
+    if np.any((a < 0.0) | (a > 1.0)):
+        raise ValueError(f"amplitudes must lie in [0, 1], got {a.tolist()}")
+    return np.arccos(2.0 * a - 1.0) / breathing.angular_rate(omega, convention)
+
+
+# --------------------------------------------------------------------------- peaks
+@dataclass(frozen=True)
+class PeakSpeeds:
+    """Peak speeds at one phase and how they were measured (see :func:`measure_peaks`).
+
+    Attributes
+    ----------
+    inlet, appendage_surfaces, narrow_section : peak |u|, µm/s
+    appendage_surfaces_each : dict appendage name -> peak |u| on its R-circle, µm/s
+    narrow_x : (n,) x across the narrow section at mid-height, µm
+    narrow_u : (n, 2) velocity along it, µm/s
+    narrow_fit : dict describing the profile's fit to a parabola
+    definitions : dict key -> text of each definition
+    """
+
+    inlet: float
+    appendage_surfaces: float
+    appendage_surfaces_each: dict
+    narrow_section: float
+    narrow_x: np.ndarray
+    narrow_u: np.ndarray
+    narrow_fit: dict
+    definitions: dict = field(default_factory=dict)
+
+
+def _parabola_fit(x: np.ndarray, u: np.ndarray, half_width: float) -> dict:
+    """Compare a section profile u(x) with parabolas.
+
+    ``best_fit``: least squares u ≈ c0 + c1 x + c2 x²; ``poiseuille``: the
+    profile 1.5 (Q / 2w) (1 − (x/w)²) with the same flux Q = ∫ u dx and zero
+    velocity at the walls x = ±w.  Deviations are relative to max |u|.
+    """
+    scale = float(np.max(np.abs(u)))
+    coef = np.polyfit(x, u, 2)
+    resid = u - np.polyval(coef, x)
+    flux = float(np.sum(0.5 * (u[1:] + u[:-1]) * np.diff(x)))
+    poiseuille = 1.5 * flux / (2.0 * half_width) * (1.0 - (x / half_width) ** 2)
+    dev = u - poiseuille
+    return {
+        "flux_um2_s": flux,
+        "best_fit_coefficients_c2_c1_c0": [float(c) for c in coef],
+        "best_fit_rms_rel": float(np.sqrt(np.mean(resid**2)) / scale),
+        "best_fit_max_rel": float(np.max(np.abs(resid)) / scale),
+        "poiseuille_peak_um_s": float(1.5 * flux / (2.0 * half_width)),
+        "poiseuille_rms_rel": float(np.sqrt(np.mean(dev**2)) / scale),
+        "poiseuille_max_rel": float(np.max(np.abs(dev)) / scale),
+    }
+
+
+def measure_peaks(
+    flow: CavityFlow,
+    a: float,
+    U_B: float,
+    U_C: float,
+    *,
+    inlet_offset: float | None = None,
+    n_line: int = 2001,
+    n_circle: int = 720,
+) -> PeakSpeeds:
+    """Peak speeds of u = U_C v_c + U_B a v_b on three measurement curves.
+
+    Parameters
+    ----------
+    flow : the solved cavity
+    a : breathing amplitude a(t) (1 at exhale)
+    U_B, U_C : ventilation and cilia strengths, µm/s
+    inlet_offset : height of the inlet line above y = 0, µm (default 2h, two
+        Stokeslet spacings, where the field between inlet points is smooth)
+    n_line : points on the inlet and narrow-section lines
+    n_circle : points on each appendage circle
+
+    The curves (all in µm):
+
+    * inlet: y = inlet_offset, −W_B/2 ≤ x ≤ W_B/2; the prescribed peak is U_B a.
+    * appendage surfaces: circles of the physical radius R about each centre
+      (the slip itself is prescribed on the R_eff ring inside it).
+    * narrow section: the segment across the last wall piece at its mid-height,
+      between the two walls; the profile's y-velocity is compared with parabolas
+      (see :func:`_parabola_fit`).
+    """
+    geom = flow.geometry
+    off = 2.0 * geom.h if inlet_offset is None else float(inlet_offset)
+    off_note = f" ({off / geom.h:g}h above the inlet row)"
+    half = geom.inlet_width / 2.0
+
+    def speed(pts: np.ndarray) -> np.ndarray:
+        u = _velocity(flow, pts, a, U_B, U_C)
+        return np.hypot(u[:, 0], u[:, 1])
+
+    xs = np.linspace(-half, half, n_line)
+    inlet = float(speed(np.c_[xs, np.full_like(xs, off)]).max())
+
+    th = 2.0 * np.pi * np.arange(n_circle) / n_circle
+    ring = np.c_[np.cos(th), np.sin(th)] * geom.radius
+    each = {app.name: float(speed(app.centre + ring).max()) for app in geom.appendages}
+
+    (xw, y0), (_, y1) = geom.right_wall[-2], geom.right_wall[-1]
+    y_mid = 0.5 * (y0 + y1)
+    xn = np.linspace(-xw, xw, n_line)
+    pts = np.c_[xn, np.full_like(xn, y_mid)]
+    un = _velocity(flow, pts, a, U_B, U_C)
+    narrow = float(np.hypot(un[:, 0], un[:, 1]).max())
+    fit = _parabola_fit(xn, un[:, 1], xw)
+    fit["y_um"] = float(y_mid)
+    fit["half_width_um"] = float(xw)
+
+    definitions = {
+        "phase": f"a = {a:g} (t = 0 is the peak of an exhalation, a = 1; MODEL.md §3)",
+        "inlet": (f"max |u| over {n_line} points on y = {off:g} µm{off_note}, "
+                  f"{-half:g} <= x <= {half:g} µm; the prescribed inlet peak is U_B·a"),
+        "appendage_surfaces": (f"max |u| over {n_circle} points on each circle of the physical radius "
+                               f"R = {geom.radius:g} µm about the four appendage centres (the slip, "
+                               f"peak U_C, is prescribed on the rings R_eff = "
+                               f"{geom.appendages[0].ring_radius:g} µm)"),
+        "narrow_section": (f"max |u| over {n_line} points across the narrow section (the last wall "
+                           f"piece) at its mid-height y = {y_mid:g} µm, {-xw:g} <= x <= {xw:g} µm"),
+        "narrow_profile": ("u_y on that line; best_fit_*: least-squares quadratic c2 x² + c1 x + c0; "
+                           "poiseuille_*: 1.5·(Q/2w)·(1 − (x/w)²) with the same flux Q = ∫u_y dx; "
+                           "*_rms_rel and *_max_rel are the RMS and max deviation over max |u_y|"),
+    }
+    return PeakSpeeds(
+        inlet=inlet,
+        appendage_surfaces=max(each.values()),
+        appendage_surfaces_each=each,
+        narrow_section=narrow,
+        narrow_x=xn,
+        narrow_u=un,
+        narrow_fit=fit,
+        definitions=definitions,
+    )
+
+
+def _velocity(flow: CavityFlow, pts: np.ndarray, a: float, U_B: float, U_C: float) -> np.ndarray:
+    """u at given a (not t), by linearity of the basis fields."""
+    v_c, v_b = flow.basis_velocity(pts)
+    return combine(v_c, v_b, a, U_B, U_C)
+
+
+def reversed_fraction(grid: FieldGrid, a: float, U_B: float, U_C: float, *,
+                      where: np.ndarray | None = None) -> float:
+    """Fraction of the cavity grid points whose flow runs back towards the inlet (u_y < 0).
+
+    ``where`` (ny, nx) bool restricts the count further (e.g. to points away from
+    the appendages).
+    """
+    u = grid.velocity(a, U_B, U_C, masked=False)[..., 1]
+    keep = grid.inside if where is None else grid.inside & where
+    return float(np.mean(u[keep] < 0.0))

@@ -1,0 +1,470 @@
+"""Fig 2 (model schematic), Fig 3 (the flow over a breath cycle) and the flow animation.
+
+MODEL.md §7.  These functions only draw: they take a :class:`~squidflow.cavity.Geometry`,
+a :class:`~squidflow.cavity.sampling.FieldGrid` and plain numbers, and either draw
+on the axes they are given or return a :class:`matplotlib.figure.Figure` (never
+pyplot, so nothing here touches a global figure state).  The job
+:mod:`squidflow.jobs.flow` feeds them from the saved ``flow_fields.npz``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib import animation as mpl_animation
+from matplotlib import colormaps
+from matplotlib.colors import ListedColormap, LogNorm
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Wedge
+
+from ..cavity import breathing
+from ..cavity.boundary import ACTIVE_HALF_ARC, slip_profile
+from ..cavity.geometry import Geometry
+from ..cavity.sampling import FieldGrid
+
+__all__ = [
+    "ANIMATION_FORMATS",
+    "check_animation_format",
+    "draw_appendage_zoom",
+    "draw_breathing",
+    "draw_flow_field",
+    "draw_geometry",
+    "draw_section_profile",
+    "draw_slip_profile",
+    "figure2",
+    "figure3",
+    "speed_norm",
+    "write_animation",
+]
+
+#: Colours of the boundary pieces (after the paper's Fig 2A: walls pink/blue/green, inlet peach).
+PIECE_COLOURS = {
+    "wide": "#d6609a",
+    "transition": "#3a78c2",
+    "narrow": "#3a9b52",
+    "inlet": "#f0a35e",
+    "ring": "black",
+}
+WALL_COLOUR = "#d62728"  # cavity walls in the flow panels (paper Fig 3: red)
+APPENDAGE_FILL = "0.35"
+ZONE_COLOUR = "#7b3294"
+START_COLOUR = "#d62728"
+ZERO_COLOUR = "#2166ac"  # zero point of the slip (blue dots, paper Fig 2B/C)
+PEAK_COLOUR = "#b2182b"  # slip peaks at ±67.5° (red dots)
+#: Speed colour map: magma without its palest end, so white streamlines stay visible.
+SPEED_CMAP = ListedColormap(colormaps["magma"](np.linspace(0.0, 0.86, 256)), name="magma_trunc")
+#: Lowest speed on the logarithmic colour scale, µm/s (slower points share its colour).
+SPEED_FLOOR = 1.0
+
+ANIMATION_FORMATS = {"gif": "pillow", "mp4": "ffmpeg"}
+
+
+def _letter(ax, text: str) -> None:
+    ax.text(-0.02, 1.02, text, transform=ax.transAxes, fontsize=14, fontweight="bold",
+            ha="right", va="bottom")
+
+
+def _piece_kind(name: str) -> str:
+    if name == "inlet":
+        return "inlet"
+    for kind in ("wide", "transition", "narrow"):
+        if name.endswith(kind):
+            return kind
+    return "ring"
+
+
+def _slip_arrows(ax, geom: Geometry, slip_unit: np.ndarray, U_C: float, *, every: int,
+                 length: float, **kw) -> None:
+    """Quiver of the prescribed cilia slip on the rings; U_C draws as ``length`` µm."""
+    for app in geom.appendages:
+        sl = geom.pieces[app.name]
+        pts = geom.points[sl][::every]
+        vec = U_C * slip_unit[sl][::every]
+        keep = np.hypot(vec[:, 0], vec[:, 1]) > 1e-3 * U_C
+        ax.quiver(pts[keep, 0], pts[keep, 1], vec[keep, 0], vec[keep, 1], angles="xy",
+                  scale_units="xy", scale=U_C / length, width=0.004, headwidth=4, headlength=4,
+                  headaxislength=3.5, color="black", zorder=6, **kw)
+
+
+def _draw_walls(ax, geom: Geometry, **kw) -> None:
+    for poly in geom.wall_polylines():
+        ax.plot(poly[:, 0], poly[:, 1], **kw)
+
+
+def _draw_appendages(ax, geom: Geometry, **kw) -> None:
+    for app in geom.appendages:
+        ax.add_patch(Circle(app.centre, app.radius, **kw))
+
+
+# --------------------------------------------------------------------------- Fig 2
+def draw_geometry(ax, geom: Geometry, slip_unit: np.ndarray, *, U_C: float, start_x: np.ndarray,
+                  start_y: float, zone_radius: float) -> None:
+    """Fig 2A: Stokeslet points by piece, critical zones, start line, slip arrows, dimensions."""
+    for name, sl in geom.pieces.items():
+        pts = geom.points[sl]
+        ax.scatter(pts[:, 0], pts[:, 1], s=1.5, color=PIECE_COLOURS[_piece_kind(name)], lw=0, zorder=3)
+    _draw_appendages(ax, geom, facecolor=APPENDAGE_FILL, edgecolor="none", zorder=2)
+    for c in geom.centres:
+        ax.add_patch(Circle(c, zone_radius, fill=False, ls="--", lw=0.8, color=ZONE_COLOUR, zorder=4))
+    ax.plot(start_x, np.full_like(start_x, start_y), "o-", ms=1.6, lw=1.2, color=START_COLOUR, zorder=5)
+    ax.plot(-start_x, np.full_like(start_x, start_y), "--", lw=1.2, color=START_COLOUR, zorder=5)
+    _slip_arrows(ax, geom, slip_unit, U_C, every=max(1, len(geom.ring_angles[geom.appendages[0].name]) // 12),
+                 length=40.0)
+
+    # dimensions (MODEL.md §2)
+    w = geom.right_wall
+    half = geom.inlet_width / 2.0
+    dim = dict(arrowstyle="<->", lw=0.7, color="0.2", shrinkA=0, shrinkB=0)
+    ax.annotate("", (-half, -45), (half, -45), arrowprops=dim)
+    ax.text(0, -55, f"$W_B$ = {geom.inlet_width:g} µm", ha="center", va="top", fontsize=8)
+    x_l1 = half + 40 if w[2, 0] <= half else half - 40
+    ax.annotate("", (x_l1, w[0, 1]), (x_l1, w[1, 1]), arrowprops=dim)
+    ax.text(x_l1 + (12 if x_l1 > half else -12), 0.5 * (w[0, 1] + w[1, 1]),
+            f"$\\ell_1$ = {w[1, 1] - w[0, 1]:g} µm", rotation=90, ha="left" if x_l1 > half else "right",
+            va="center", fontsize=8)
+    xn, y2, y3 = w[2, 0], w[2, 1], w[3, 1]
+    ax.annotate("", (-xn, y3 - 60), (xn, y3 - 60), arrowprops=dim)
+    ax.text(0, y3 - 50, f"$W_T$ = {2 * xn:g} µm", ha="center", va="bottom", fontsize=8)
+    ax.annotate("", (xn + 35, y2), (xn + 35, y3), arrowprops=dim)
+    ax.text(xn + 47, 0.5 * (y2 + y3), f"$\\ell_3$ = {y3 - y2:g} µm", rotation=90, ha="left",
+            va="center", fontsize=8)
+    # Y0: from the start line up to the left pair centre (MODEL.md §4)
+    left_pair = 0.5 * (geom.centres[2] + geom.centres[3])
+    ax.annotate("", (left_pair[0], start_y), tuple(left_pair), arrowprops=dict(dim, color=START_COLOUR))
+    ax.text(left_pair[0] - 10, 0.5 * (start_y + left_pair[1]), "$Y_0$", color=START_COLOUR,
+            ha="right", va="center", fontsize=9)
+
+    names = {"wide": "wall: wide section", "transition": "wall: transition", "narrow": "wall: narrow section",
+             "inlet": "inlet row (Poiseuille)", "ring": "appendage rings ($R_{eff}$)"}
+    handles = [Line2D([], [], ls="", marker="o", ms=3.5, color=PIECE_COLOURS[k], label=v)
+               for k, v in names.items()]
+    handles += [
+        Line2D([], [], ls="--", color=ZONE_COLOUR, lw=0.8, label=f"critical zone ({zone_radius:g} µm)"),
+        Line2D([], [], color=START_COLOUR, lw=1.2, marker="o", ms=2, label="bacteria start (mirror dashed)"),
+    ]
+    ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.08), fontsize=6.5, ncols=2,
+              frameon=True, framealpha=0.9)
+    ax.set_aspect("equal")
+    xmax = float(np.abs(w[:, 0]).max())
+    ax.set_xlim(-xmax - 110, xmax + 130)
+    ax.set_ylim(-110, y3 + 110)
+    ax.set_xlabel("x (µm)")
+    ax.set_ylabel("y (µm)")
+
+
+def draw_appendage_zoom(ax, geom: Geometry, slip_unit: np.ndarray, *, U_C: float,
+                        zone_radius: float) -> None:
+    """Fig 2B: the four appendages, their R and R_eff circles, slip arrows, zero points and peaks."""
+    c = geom.centres
+    for app in geom.appendages:
+        ax.add_patch(Circle(app.centre, app.radius, facecolor="0.85", edgecolor="0.3", lw=0.8, zorder=2))
+        ax.add_patch(Circle(app.centre, zone_radius, fill=False, ls="--", lw=0.8, color=ZONE_COLOUR, zorder=2))
+        sl = geom.pieces[app.name]
+        ax.plot(*geom.points[sl].T, ".", ms=1.0, color="black", zorder=3)
+        # the bare 90° arc opposite the zero point
+        start = math.degrees(app.zero_angle + ACTIVE_HALF_ARC)
+        ax.add_patch(Wedge(app.centre, app.radius, start, start + 90.0, width=app.radius - app.ring_radius,
+                           color="0.55", zorder=3))
+        for phi, col in ((0.0, ZERO_COLOUR), (3 * math.pi / 8, PEAK_COLOUR), (-3 * math.pi / 8, PEAK_COLOUR)):
+            th = app.zero_angle + phi
+            ax.plot(*(app.centre + app.ring_radius * np.array([math.cos(th), math.sin(th)])), "o",
+                    ms=4.5, color=col, mec="white", mew=0.5, zorder=7)
+        label = app.name.replace("_", " ")
+        ax.text(app.centre[0], app.centre[1], label.replace(" ", "\n"), ha="center", va="center",
+                fontsize=6.5, zorder=4)
+    _slip_arrows(ax, geom, slip_unit, U_C, every=max(1, len(geom.ring_angles[geom.appendages[0].name]) // 24),
+                 length=18.0)
+    lo, hi = c.min(axis=0) - geom.radius - 45, c.max(axis=0) + geom.radius + 45
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (µm)")
+    ax.set_ylabel("y (µm)")
+    handles = [
+        Line2D([], [], marker="o", ls="", color=ZERO_COLOUR, ms=4.5, label="zero point $\\theta_z$"),
+        Line2D([], [], marker="o", ls="", color=PEAK_COLOUR, ms=4.5, label="peak $U_C$ at $\\pm 67.5°$"),
+        Line2D([], [], ls="--", color=ZONE_COLOUR, lw=0.8, label=f"critical zone ({zone_radius:g} µm)"),
+    ]
+    ax.legend(handles=handles, loc="lower right", fontsize=6.5, framealpha=0.9)
+    ax.set_title(f"R = {geom.radius:g} µm (grey), $R_{{eff}}$ = {geom.appendages[0].ring_radius:g} µm "
+                 f"(Stokeslets); arrows: slip", fontsize=8)
+
+
+def draw_slip_profile(ax, geom: Geometry, slip_unit: np.ndarray, *, U_C: float,
+                      appendage: str = "right_outer") -> None:
+    """Fig 2C: the slip speed U_C sin(4φ/3) along one appendage vs the angle φ from its zero point.
+
+    The curve is the prescribed function (MODEL.md §2); dots are the values applied
+    at the ring points (tangential component of the boundary velocity).
+    """
+    app = next(a for a in geom.appendages if a.name == appendage)
+    phi = np.linspace(-math.pi, math.pi, 1441)
+    signed = U_C * slip_profile(app.zero_angle + phi, app.zero_angle)
+    deg = np.degrees(phi)
+    ax.axvspan(135, 180, color="0.88", lw=0)
+    ax.axvspan(-180, -135, color="0.88", lw=0)
+    ax.text(157.5, 0.05 * U_C, "bare\narc", ha="center", va="bottom", fontsize=7, color="0.3")
+    ax.text(-157.5, 0.05 * U_C, "bare\narc", ha="center", va="bottom", fontsize=7, color="0.3")
+    ax.axhline(0, color="0.6", lw=0.6)
+    ax.plot(deg, np.abs(signed), color="0.45", lw=1.0, ls="--", label="$|u_s|$")
+    ax.plot(deg, signed, color="black", lw=1.4, label="$u_s \\cdot \\hat t$ (+ = counter-clockwise)")
+    sl = geom.pieces[app.name]
+    th = geom.ring_angles[app.name]
+    tangent = np.c_[-np.sin(th), np.cos(th)]
+    u_t = U_C * np.einsum("ij,ij->i", slip_unit[sl], tangent)
+    phi_pts = np.degrees(np.mod(th - app.zero_angle + math.pi, 2 * math.pi) - math.pi)
+    order = np.argsort(phi_pts)
+    ax.plot(phi_pts[order], u_t[order], ".", ms=2.5, color="0.3", label="applied at ring points")
+    ax.plot([0], [0], "o", color=ZERO_COLOUR, ms=6, zorder=5)
+    ax.plot([-67.5, 67.5], [-U_C, U_C], "o", color=PEAK_COLOUR, ms=6, zorder=5)
+    ax.annotate("$-67.5°$", (-67.5, -U_C), (-40, -U_C * 0.92), fontsize=7, va="center")
+    ax.annotate("$+67.5°$", (67.5, U_C), (20, U_C * 0.92), fontsize=7, va="center")
+    ax.set_xlim(-180, 180)
+    ax.set_xticks(np.arange(-180, 181, 45))
+    ax.set_ylim(-1.15 * U_C, 1.3 * U_C)
+    ax.set_xlabel(f"angle from the zero point, $\\phi = \\theta - \\theta_z$ (deg); "
+                  f"$\\theta_z$ = {math.degrees(app.zero_angle):g}°")
+    ax.set_ylabel("slip speed (µm/s)")
+    ax.set_title(f"cilia slip on the {appendage.replace('_', ' ')} appendage, $U_C$ = {U_C:g} µm/s",
+                 fontsize=9)
+    ax.legend(loc="upper left", fontsize=7, ncols=3, framealpha=0.9)
+
+
+def figure2(geom: Geometry, slip_unit: np.ndarray, *, U_C: float, start_x: np.ndarray,
+            start_y: float, zone_radius: float) -> Figure:
+    """Fig 2: (A) the model geometry, (B) the appendages, (C) the slip profile.
+
+    Parameters
+    ----------
+    geom : the cavity geometry
+    slip_unit : (N, 2) boundary velocity of the cilia basis problem (U_C = 1), µm/s
+    U_C : cilia strength, µm/s
+    start_x, start_y : the bacteria start line (MODEL.md §4), µm
+    zone_radius : critical-zone radius R + 67.5 (MODEL.md §5), µm
+    """
+    w = geom.right_wall
+    width = 2 * float(np.abs(w[:, 0]).max()) + 240
+    height = float(w[-1, 1]) + 220
+    aspect = width / height
+    fig = Figure(figsize=(12.5, 7.6) if aspect < 1.1 else (14.0, 7.2), layout="constrained")
+    gs = fig.add_gridspec(2, 2, width_ratios=[max(0.8, aspect) * 1.25, 1.0], height_ratios=[1.25, 1.0])
+    ax_a = fig.add_subplot(gs[:, 0])
+    ax_b = fig.add_subplot(gs[0, 1])
+    ax_c = fig.add_subplot(gs[1, 1])
+    draw_geometry(ax_a, geom, slip_unit, U_C=U_C, start_x=start_x, start_y=start_y, zone_radius=zone_radius)
+    draw_appendage_zoom(ax_b, geom, slip_unit, U_C=U_C, zone_radius=zone_radius)
+    draw_slip_profile(ax_c, geom, slip_unit, U_C=U_C)
+    for ax, letter in zip((ax_a, ax_b, ax_c), "ABC"):
+        _letter(ax, letter)
+    ax_a.set_title(f"{geom.n_stokeslets} regularised Stokeslets, h = {geom.h:g} µm", fontsize=9)
+    return fig
+
+
+# --------------------------------------------------------------------------- Fig 3
+def speed_norm(U_C: float, U_B: float) -> LogNorm:
+    """The logarithmic speed scale shared by Fig 3 and the animation, µm/s."""
+    return LogNorm(vmin=SPEED_FLOOR, vmax=max(U_C, U_B))
+
+
+def draw_breathing(ax, omega: float, convention: str, phase_t, phase_a, *, U_B: float) -> None:
+    """Fig 3A: a(t) over one cycle with the marked phases (MODEL.md §3)."""
+    T = breathing.period(omega, convention)
+    t = np.linspace(0, T, 400)
+    ax.plot(t, breathing.amplitude(t, omega, convention), color="black", lw=1.4)
+    ax.axvspan(0, T / 2, color="0.93", lw=0)
+    for k, (tk, ak) in enumerate(zip(phase_t, phase_a)):
+        ax.plot(tk, ak, "o", ms=7, color=f"C{k}", zorder=4)
+        ax.annotate("BCDEF"[k] if k < 5 else str(k), (tk, ak), xytext=(6, 4), textcoords="offset points",
+                    fontsize=9, fontweight="bold", color=f"C{k}")
+    ax.set_xlim(0, T)
+    ax.set_ylim(-0.05, 1.12)
+    unit = "s$^{-1}$" if convention == "hz" else "rad/s"
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("a(t): inlet peak / $U_B$")
+    ax.set_title(f"breath cycle, ω = {omega:g} {unit}", fontsize=9)
+    ax.text(0.3 * T, 1.06, "exhale → inhale", ha="center", va="center", fontsize=7.5, color="0.35")
+    sec = ax.secondary_yaxis("right", functions=(lambda a: a * U_B, lambda v: v / U_B))
+    sec.set_ylabel("inlet peak (µm/s)")
+
+
+def draw_flow_field(ax, geom: Geometry, grid: FieldGrid, u: np.ndarray, *, norm, streamlines: bool = True,
+                    density: float = 1.3, mark_max: bool = False):
+    """Speed colour (log scale) with streamlines over the cavity; returns the QuadMesh.
+
+    ``u`` is (ny, nx, 2) with NaN outside the cavity (:meth:`FieldGrid.velocity`).
+    ``mark_max`` marks the fastest grid point and prints its speed.
+    """
+    speed = np.hypot(u[..., 0], u[..., 1])
+    if mark_max:
+        j = np.unravel_index(np.nanargmax(speed), speed.shape)
+        ax.plot(grid.x[j[1]], grid.y[j[0]], "+", color="#00e5ff", ms=9, mew=1.6, zorder=6)
+        ax.text(0.98, 0.99, f"max |u| = {speed[j]:.0f} µm/s", transform=ax.transAxes, ha="right",
+                va="top", fontsize=7.5, color="black",
+                bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8), zorder=7)
+    shown = np.ma.masked_invalid(np.where(np.isfinite(speed), np.maximum(speed, norm.vmin), np.nan))
+    mesh = ax.pcolormesh(grid.x, grid.y, shown, norm=norm, cmap=SPEED_CMAP, shading="nearest",
+                         rasterized=True, zorder=1)
+    if streamlines:
+        ax.streamplot(grid.x, grid.y, np.ma.masked_invalid(u[..., 0]), np.ma.masked_invalid(u[..., 1]),
+                      density=density, color="white", linewidth=0.45, arrowsize=0.6, zorder=2)
+    _draw_walls(ax, geom, color=WALL_COLOUR, lw=1.6, zorder=4, solid_capstyle="round")
+    _draw_appendages(ax, geom, facecolor=APPENDAGE_FILL, edgecolor="black", lw=0.5, zorder=3)
+    ax.set_xlim(grid.x[0], grid.x[-1])
+    ax.set_ylim(grid.y[0], grid.y[-1])
+    ax.set_aspect("equal")
+    ax.set_facecolor("white")
+    return mesh
+
+
+def _flow_panel_size(grid: FieldGrid) -> tuple[float, float]:
+    aspect = (grid.x[-1] - grid.x[0]) / (grid.y[-1] - grid.y[0])
+    if aspect < 1.0:
+        return 4.6 * aspect, 4.6
+    return 4.6, 4.6 / aspect
+
+
+def draw_section_profile(ax, x: np.ndarray, u_y: np.ndarray, *, half_width: float, y_line: float) -> None:
+    """u_y across the narrow section (measured) against the Poiseuille profile of the same flux."""
+    flux = float(np.sum(0.5 * (u_y[1:] + u_y[:-1]) * np.diff(x)))
+    xs = np.linspace(-half_width, half_width, 201)
+    poiseuille = 1.5 * flux / (2 * half_width) * (1 - (xs / half_width) ** 2)
+    step = max(1, len(x) // 40)
+    ax.plot(x[::step], u_y[::step], "o", ms=3, color="C0", label="$u_y$ (model)")
+    ax.plot(xs, poiseuille, color="black", lw=1.0, label="Poiseuille, same flux")
+    ax.set_xlim(-half_width * 1.05, half_width * 1.05)
+    ax.set_xlabel("x (µm)")
+    ax.set_ylabel("$u_y$ (µm/s)")
+    ax.set_title(f"narrow section at exhale, y = {y_line:g} µm", fontsize=9)
+    ax.legend(fontsize=7, loc="best", framealpha=0.8)
+
+
+def figure3(geom: Geometry, grid: FieldGrid, *, phase_t, phase_a, U_B: float, U_C: float,
+            omega: float, convention: str, profile: tuple | None = None) -> Figure:
+    """Fig 3: (A) a(t) with the marked phases; (B–F) the flow field at each phase.
+
+    Parameters
+    ----------
+    geom, grid : the cavity and its sampled basis fields
+    phase_t, phase_a : times (s) and amplitudes of the phases shown (five in the paper)
+    U_B, U_C : strengths, µm/s
+    omega, convention : breathing rate and its convention (MODEL.md §3, §10)
+    profile : optional ``(x, u_y, y_line)``, the velocity across the narrow section at
+        exhale (µm, µm/s, µm); drawn as panel G under A and as a dashed line in B
+    """
+    n = len(phase_t)
+    pw, ph = _flow_panel_size(grid)
+    ncols = 3 if pw < ph else 2  # tall cavities side by side, wide ones stacked
+    nrows = math.ceil((n + 1) / ncols)
+    fig = Figure(figsize=(ncols * pw + 2.2, nrows * ph + 1.0), layout="constrained")
+    gs = fig.add_gridspec(nrows, ncols)
+    first = gs[0, 0].subgridspec(2, 1, height_ratios=[1.0, 1.0]) if profile is not None else None
+    ax_a = fig.add_subplot(first[0] if first is not None else gs[0, 0])
+    cells = [gs[(k + 1) // ncols, (k + 1) % ncols] for k in range(n)]
+    axes = [fig.add_subplot(c) for c in cells]
+    norm = speed_norm(U_C, U_B)
+    draw_breathing(ax_a, omega, convention, phase_t, phase_a, U_B=U_B)
+    _letter(ax_a, "A")
+    if profile is not None:
+        ax_g = fig.add_subplot(first[1])
+        x, u_y, y_line = profile
+        half = float(np.max(np.abs(x)))
+        draw_section_profile(ax_g, np.asarray(x), np.asarray(u_y), half_width=half, y_line=float(y_line))
+        _letter(ax_g, "BCDEFGHIJK"[n])
+    mesh = None
+    for k, ax in enumerate(axes):
+        u = grid.velocity(phase_a[k], U_B, U_C)
+        mesh = draw_flow_field(ax, geom, grid, u, norm=norm, mark_max=True)
+        tag = " (exhale)" if phase_a[k] == 1 else " (inhale)" if phase_a[k] == 0 else ""
+        ax.set_title(f"a = {phase_a[k]:g}{tag}, t = {phase_t[k]:.3g} s", fontsize=9, color=f"C{k}")
+        _letter(ax, "BCDEFGHIJ"[k])
+        ax.set_xlabel("x (µm)")
+        ax.set_ylabel("y (µm)")
+        if k == 0 and profile is not None:
+            half = float(np.max(np.abs(profile[0])))
+            ax.plot([-half, half], [profile[2], profile[2]], ls=(0, (3, 2)), color="C0", lw=1.2, zorder=5)
+    cb = fig.colorbar(mesh, ax=axes, shrink=0.6, extend="min", pad=0.01)
+    cb.set_label("flow speed |u| (µm/s)")
+    fig.suptitle(f"Breathing flow in the cavity: $U_B$ = {U_B:g} µm/s, $U_C$ = {U_C:g} µm/s; "
+                 f"white: streamlines; grey discs: appendages (R); +: fastest grid point", fontsize=10)
+    return fig
+
+
+# --------------------------------------------------------------------------- animation
+def check_animation_format(fmt: str) -> str:
+    """The matplotlib writer name for ``figures.animation_format``; ValueError if unusable."""
+    if fmt not in ANIMATION_FORMATS:
+        raise ValueError(f"figures.animation_format = {fmt!r}: allowed {', '.join(map(repr, ANIMATION_FORMATS))}")
+    writer = ANIMATION_FORMATS[fmt]
+    if not mpl_animation.writers.is_available(writer):
+        raise ValueError(
+            f"figures.animation_format = {fmt!r} needs the {writer!r} movie writer "
+            f"({'ffmpeg on PATH' if writer == 'ffmpeg' else 'Pillow'}), which is not available; "
+            f"install it or set figures.animation_format = 'gif'"
+        )
+    return writer
+
+
+def write_animation(path: str | Path, geom: Geometry, grid: FieldGrid, *, U_B: float, U_C: float,
+                    omega: float, convention: str, frames: int, fmt: str = "gif", dpi: int = 80,
+                    fps: int = 10, arrows: int = 22) -> Path:
+    """One breath cycle of the flow field: speed colour, direction arrows and an a(t) indicator.
+
+    Frame k shows t = k T / frames (T the period), so the loop is seamless.
+    Arrows on an ``arrows``-wide subgrid show the direction only (unit length);
+    the colour gives the speed.
+    """
+    writer_name = check_animation_format(fmt)
+    T = breathing.period(omega, convention)
+    times = T * np.arange(frames) / frames
+    pw, ph = _flow_panel_size(grid)
+    fig = Figure(figsize=(pw * 1.2 + 1.4, ph * 1.2 + 1.3), layout="constrained")
+    ax, strip = fig.subplots(2, 1, height_ratios=[ph * 1.2, 0.9])
+    norm = speed_norm(U_C, U_B)
+    u0 = grid.velocity(1.0, U_B, U_C)
+    mesh = draw_flow_field(ax, geom, grid, u0, norm=norm, streamlines=False)
+    cb = fig.colorbar(mesh, ax=ax, shrink=0.85, extend="min", pad=0.01)
+    cb.set_label("|u| (µm/s)")
+    ax.set_xlabel("x (µm)")
+    ax.set_ylabel("y (µm)")
+
+    step = max(1, len(grid.x) // arrows)
+    sx, sy = slice(step // 2, None, step), slice(step // 2, None, step)
+    Xq, Yq = np.meshgrid(grid.x[sx], grid.y[sy])
+
+    def unit(u):
+        s = np.hypot(u[..., 0], u[..., 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.ma.masked_invalid(u[..., 0] / s), np.ma.masked_invalid(u[..., 1] / s)
+
+    qu, qv = unit(u0[sy, sx])
+    quiv = ax.quiver(Xq, Yq, qu, qv, color="white", angles="xy", pivot="mid", scale=arrows * 1.6,
+                     width=0.0035, headwidth=3.5, headlength=4, zorder=2)
+
+    tt = np.linspace(0, T, 200)
+    strip.plot(tt, breathing.amplitude(tt, omega, convention), color="black", lw=1.0)
+    (dot,) = strip.plot([0], [1], "o", color="C3", ms=6)
+    strip.set_xlim(0, T)
+    strip.set_ylim(-0.1, 1.15)
+    strip.set_yticks([0, 0.5, 1])
+    strip.set_xlabel("t (s)")
+    strip.set_ylabel("a(t)")
+    title = ax.set_title("", fontsize=9)
+
+    def draw(k: int):
+        a = float(breathing.amplitude(times[k], omega, convention))
+        u = grid.velocity(a, U_B, U_C)
+        s = np.hypot(u[..., 0], u[..., 1])
+        mesh.set_array(np.ma.masked_invalid(np.where(np.isfinite(s), np.maximum(s, norm.vmin), np.nan)))
+        quiv.set_UVC(*unit(u[sy, sx]))
+        dot.set_data([times[k]], [a])
+        title.set_text(f"t = {times[k]:.3f} s of T = {T:.3f} s, a(t) = {a:.2f}; arrows: direction")
+        return mesh, quiv, dot, title
+
+    anim = mpl_animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    path = Path(path)
+    writer_cls = mpl_animation.writers[writer_name]
+    anim.save(path, writer=writer_cls(fps=fps), dpi=dpi)
+    return path
