@@ -164,7 +164,11 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "Y0": _f(),
     },
     "flow": {
-        "evaluator": _choice("direct"),
+        "evaluator": _choice("grid", "direct"),
+        "grid_spacing": _f(0.01, 100.0),
+        "grid_refine1": _f(0.0),
+        "grid_refine2": _f(0.0),
+        "grid_margin": _f(0.0, 1e5),
     },
     "transport": {
         "n_bacteria": _i(1, 100000),

@@ -4,10 +4,12 @@ An evaluator packs its data into a fixed tuple of arrays ``(kind, f, a, g, i)``
 that the compiled integrator passes to :func:`squidflow.fields.base.basis_at`;
 one compiled integrator therefore serves every evaluator.
 
-- ``"direct"``: the exact sum over every Stokeslet (the reference).
+- ``"direct"``: the exact sum over every Stokeslet (the reference);
+- ``"grid"``: cubic interpolation on a refined precomputed grid (the default).
 """
 
 from .base import EVALUATORS, Evaluator, make_evaluator
 from .direct import DirectEvaluator
+from .grid import GridEvaluator
 
-__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "make_evaluator"]
+__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "GridEvaluator", "make_evaluator"]

@@ -51,20 +51,26 @@ class Evaluator:
         return out[:, :2], out[:, 2:]
 
 
-def make_evaluator(name: str, flow, cfg=None) -> Evaluator:
-    """An evaluator by name (``flow.evaluator``); unknown names list the valid ones."""
+def make_evaluator(name: str, flow, cfg=None, **options) -> Evaluator:
+    """An evaluator by name (``flow.evaluator``); unknown names list the valid ones.
+
+    ``options`` go to the evaluator (e.g. ``progress`` for the grid precompute).
+    """
     if name not in EVALUATORS or name == "linear":
         raise ValueError(f"flow.evaluator: unknown evaluator {name!r}; allowed: {', '.join(repr(e) for e in EVALUATORS if e != 'linear')}")
-    return EVALUATORS[name](flow, cfg)
+    return EVALUATORS[name](flow, cfg, **options)
 
 
 from .direct import direct_basis  # noqa: E402  (registration order)
+from .grid import grid_basis  # noqa: E402
 from .linear import linear_basis  # noqa: E402
 
 
 @nb.njit(inline="always", cache=True)
 def basis_at(x, y, kind, f, a, g, i):
     """(v_c x, v_c y, v_b x, v_b y) at one point for any evaluator kind."""
+    if kind == KIND_GRID:
+        return grid_basis(x, y, f, a, g, i)
     if kind == KIND_LINEAR:
         return linear_basis(x, y, f)
     return direct_basis(x, y, f, a)

@@ -50,7 +50,7 @@ class DirectEvaluator(Evaluator):
 
     kind = KIND_DIRECT
 
-    def __init__(self, flow, cfg=None):
+    def __init__(self, flow, cfg=None, **_options):
         super().__init__(flow)
         arrays = flow.basis_arrays()
         self.a = np.ascontiguousarray(

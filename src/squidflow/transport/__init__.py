@@ -3,3 +3,6 @@
 from .run import PARAMETERS, TransportError, TransportResult, horizon, simulate, start_positions
 
 __all__ = ["PARAMETERS", "TransportError", "TransportResult", "horizon", "simulate", "start_positions"]
+from .batch import BatchResult, simulate_batch  # noqa: E402
+
+__all__ += ["BatchResult", "simulate_batch"]

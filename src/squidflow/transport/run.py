@@ -157,6 +157,7 @@ def simulate(
     cycles: float | None = None,
     output_interval: float | None = None,
     steady: bool = False,
+    evaluator=None,
     progress=None,
 ) -> TransportResult:
     """Simulate the bacteria for one parameter set (MODEL.md §4–§5).
@@ -172,6 +173,8 @@ def simulate(
     output_interval : s between saved positions (default ``transport.output_interval``)
     steady : freeze the breathing at exhale, a(t) = 1 (Fig 4A); the horizon still
         follows ω
+    evaluator : a :class:`squidflow.fields.Evaluator` to use instead of the one
+        named by ``flow.evaluator`` (build it once to reuse it across calls)
     progress : optional callable ``progress(done, total)`` called as groups of
         bacteria finish (independent mode)
 
@@ -185,7 +188,7 @@ def simulate(
     _check_transport_settings(tr, met)
     if flow is None:
         flow = build_flow(cfg)
-    ev = make_evaluator(cfg["flow.evaluator"], flow, cfg)
+    ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
     kind, f, a, g, i = ev.pack()
     geom = flow.geometry
     R = geom.radius

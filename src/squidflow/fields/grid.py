@@ -1,0 +1,284 @@
+"""The fast evaluator: v_c and v_b precomputed on a refined grid (issue 4).
+
+Layout
+------
+A three-level block hierarchy over a box around the geometry (its Stokeslets
+padded by ``flow.grid_margin``):
+
+* level 0: blocks of 8 × 8 cells of spacing Δ0 = ``flow.grid_spacing`` (4 µm);
+* a level-0 block whose distance to the nearest Stokeslet is below
+  ``flow.grid_refine1`` (24 µm) is split into 4 × 4 level-1 blocks of 8 × 8
+  cells of spacing Δ0/4 (1 µm);
+* a level-1 block closer than ``flow.grid_refine2`` (4 µm) to a Stokeslet is
+  split again into 2 × 2 level-2 blocks with spacing Δ0/8 (0.5 µm).
+
+Every leaf block stores the four velocity components (v_c, v_b) at its
+11 × 11 nodes (8 cells plus the one-cell halo below and two-cell halo above
+that the cubic stencil needs).  A point is located by integer arithmetic
+through the two lookup tables and interpolated by tensor-product cubic
+Lagrange interpolation on the 4 × 4 nodes around it (error O(Δ⁴)).
+
+Outside the box the evaluator falls back to the exact direct sum: never a
+wrong value, only a slower one.
+
+Data packed for the compiled kernel (see :mod:`squidflow.fields.base`):
+``f`` = direct-sum scalars (eps, blob, rigid unknowns; 8 values) followed by
+x_min, y_min, Δ0, nbx, nby, offset of table 1, offset of table 2;
+``a`` = the direct-sum sources and forces (fallback);
+``g`` = (n_leaves, 11, 11, 4) node values;
+``i`` = (1, L) int64: table 0 (nby × nbx), then table 1 (n1 × 4 × 4), then
+table 2 (n2 × 2 × 2); entries ≥ 0 are leaf ids, entries < 0 are −(k + 1) for
+refined block k of the next level.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+
+import numba as nb
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..cache import ArrayCache
+from .base import KIND_GRID, Evaluator, register
+from .direct import DirectEvaluator, direct_basis
+
+CELLS = 8  # cells per block side
+SPLIT1 = 4  # level-0 block -> SPLIT1 x SPLIT1 level-1 blocks
+SPLIT2 = 2  # level-1 block -> SPLIT2 x SPLIT2 level-2 blocks
+NODES = CELLS + 3  # nodes per leaf side (halo 1 below, 2 above)
+N_DIRECT = 8  # leading entries of f used by the direct fallback
+GRID_FORMAT = 1
+
+
+def grid_settings(cfg) -> dict:
+    """The grid settings of a config (they key the grid cache)."""
+    fl = cfg.section("flow")
+    return {k: fl[k] for k in ("grid_spacing", "grid_refine1", "grid_refine2", "grid_margin")}
+
+
+def _block_distance(tree: cKDTree, origins: np.ndarray, size: float) -> np.ndarray:
+    """Lower bound of the distance from each square block to the nearest Stokeslet."""
+    centres = origins + 0.5 * size
+    d, _ = tree.query(centres)
+    return d - size / math.sqrt(2.0)
+
+
+def _offsets(split: int, size: float) -> np.ndarray:
+    """(split², 2) sub-block origins relative to their parent, row-major (j, i)."""
+    sj, si = np.meshgrid(np.arange(split), np.arange(split), indexing="ij")
+    return np.c_[si.ravel(), sj.ravel()] * size
+
+
+def build_layout(points: np.ndarray, settings: dict) -> dict:
+    """Block hierarchy for Stokeslets ``points``: tables and the nodes to evaluate."""
+    dx0 = settings["grid_spacing"]
+    b0 = CELLS * dx0
+    margin = settings["grid_margin"]
+    lo = points.min(axis=0) - margin
+    hi = points.max(axis=0) + margin
+    x_min = math.floor(lo[0] / b0) * b0
+    y_min = math.floor(lo[1] / b0) * b0
+    nbx = int(math.ceil((hi[0] - x_min) / b0))
+    nby = int(math.ceil((hi[1] - y_min) / b0))
+    tree = cKDTree(points)
+
+    jj, ii = np.meshgrid(np.arange(nby), np.arange(nbx), indexing="ij")
+    org0 = np.c_[x_min + ii.ravel() * b0, y_min + jj.ravel() * b0]
+    refine0 = _block_distance(tree, org0, b0) < settings["grid_refine1"]
+
+    leaves_org: list[np.ndarray] = []
+    leaves_dx: list[np.ndarray] = []
+    n_leaf = 0
+    table0 = np.empty(nby * nbx, dtype=np.int64)
+    # level-0 leaves
+    idx0 = np.flatnonzero(~refine0)
+    table0[idx0] = np.arange(len(idx0))
+    leaves_org.append(org0[idx0])
+    leaves_dx.append(np.full(len(idx0), dx0))
+    n_leaf += len(idx0)
+    # level-1 blocks
+    ref0 = np.flatnonzero(refine0)
+    table0[ref0] = -(np.arange(len(ref0)) + 1)
+    b1 = b0 / SPLIT1
+    org1 = (org0[ref0][:, None, :] + _offsets(SPLIT1, b1)[None]).reshape(-1, 2)
+    refine1 = _block_distance(tree, org1, b1) < settings["grid_refine2"]
+    table1 = np.empty(len(org1), dtype=np.int64)
+    idx1 = np.flatnonzero(~refine1)
+    table1[idx1] = n_leaf + np.arange(len(idx1))
+    leaves_org.append(org1[idx1])
+    leaves_dx.append(np.full(len(idx1), dx0 / SPLIT1))
+    n_leaf += len(idx1)
+    ref1 = np.flatnonzero(refine1)
+    table1[ref1] = -(np.arange(len(ref1)) + 1)
+    b2 = b1 / SPLIT2
+    org2 = (org1[ref1][:, None, :] + _offsets(SPLIT2, b2)[None]).reshape(-1, 2)
+    table2 = n_leaf + np.arange(len(org2), dtype=np.int64)
+    leaves_org.append(org2)
+    leaves_dx.append(np.full(len(org2), dx0 / (SPLIT1 * SPLIT2)))
+    n_leaf += len(org2)
+
+    tables = np.concatenate([table0, table1, table2])[None, :]
+    head = np.array([x_min, y_min, dx0, nbx, nby, len(table0), len(table0) + len(table1)], dtype=float)
+    return {
+        "head": head,
+        "tables": np.ascontiguousarray(tables),
+        "leaf_origin": np.concatenate(leaves_org),
+        "leaf_dx": np.concatenate(leaves_dx),
+        "counts": np.array([len(idx0), len(idx1), len(org2)]),
+    }
+
+
+def leaf_nodes(origin: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """(n_leaves, NODES, NODES, 2) node coordinates (index [j, i] = y, x)."""
+    k = np.arange(NODES) - 1.0
+    xs = origin[:, None, 0] + k[None] * dx[:, None]  # (n, NODES)
+    ys = origin[:, None, 1] + k[None] * dx[:, None]
+    out = np.empty((len(origin), NODES, NODES, 2))
+    out[..., 0] = xs[:, None, :]
+    out[..., 1] = ys[:, :, None]
+    return out
+
+
+@nb.njit(inline="always", cache=True)
+def _weights(t):
+    return (-t * (t - 1.0) * (t - 2.0) / 6.0, (t + 1.0) * (t - 1.0) * (t - 2.0) * 0.5,
+            -(t + 1.0) * t * (t - 2.0) * 0.5, (t + 1.0) * t * (t - 1.0) / 6.0)
+
+
+@nb.njit(inline="always", cache=True)
+def grid_basis(x, y, f, a, g, i):
+    """(v_c, v_b) at one point by cubic interpolation, or the direct sum outside the box."""
+    x_min = f[N_DIRECT]
+    y_min = f[N_DIRECT + 1]
+    dx = f[N_DIRECT + 2]
+    nbx = int(f[N_DIRECT + 3])
+    nby = int(f[N_DIRECT + 4])
+    off1 = int(f[N_DIRECT + 5])
+    off2 = int(f[N_DIRECT + 6])
+    bsize = CELLS * dx
+    u = (x - x_min) / bsize
+    v = (y - y_min) / bsize
+    if not (u >= 0.0 and v >= 0.0 and u < nbx and v < nby):
+        return direct_basis(x, y, f, a)
+    bi = int(u)
+    bj = int(v)
+    ox = x_min + bi * bsize
+    oy = y_min + bj * bsize
+    entry = i[0, bj * nbx + bi]
+    if entry < 0:  # level 1
+        bsize /= SPLIT1
+        dx /= SPLIT1
+        si = min(int((x - ox) / bsize), SPLIT1 - 1)
+        sj = min(int((y - oy) / bsize), SPLIT1 - 1)
+        ox += si * bsize
+        oy += sj * bsize
+        entry = i[0, off1 + (-entry - 1) * SPLIT1 * SPLIT1 + sj * SPLIT1 + si]
+        if entry < 0:  # level 2
+            bsize /= SPLIT2
+            dx /= SPLIT2
+            si = min(int((x - ox) / bsize), SPLIT2 - 1)
+            sj = min(int((y - oy) / bsize), SPLIT2 - 1)
+            ox += si * bsize
+            oy += sj * bsize
+            entry = i[0, off2 + (-entry - 1) * SPLIT2 * SPLIT2 + sj * SPLIT2 + si]
+    px = (x - ox) / dx
+    py = (y - oy) / dx
+    ci = min(int(px), CELLS - 1)
+    cj = min(int(py), CELLS - 1)
+    tx = px - ci
+    ty = py - cj
+    wx0, wx1, wx2, wx3 = _weights(tx)
+    wy0, wy1, wy2, wy3 = _weights(ty)
+    r0 = 0.0
+    r1 = 0.0
+    r2 = 0.0
+    r3 = 0.0
+    for q in range(4):
+        wy = wy0 if q == 0 else (wy1 if q == 1 else (wy2 if q == 2 else wy3))
+        row = cj + q  # node index of (cj - 1 + q) with the halo offset of 1
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for p in range(4):
+            wxp = wx0 if p == 0 else (wx1 if p == 1 else (wx2 if p == 2 else wx3))
+            col = ci + p
+            s0 += wxp * g[entry, row, col, 0]
+            s1 += wxp * g[entry, row, col, 1]
+            s2 += wxp * g[entry, row, col, 2]
+            s3 += wxp * g[entry, row, col, 3]
+        r0 += wy * s0
+        r1 += wy * s1
+        r2 += wy * s2
+        r3 += wy * s3
+    return r0, r1, r2, r3
+
+
+@register("grid")
+class GridEvaluator(Evaluator):
+    """v_c, v_b interpolated from a refined precomputed grid; exact sum outside it.
+
+    Parameters
+    ----------
+    flow : CavityFlow
+    cfg : Config (its ``[flow]`` grid settings; defaults from the flow's own
+        config are not available, so it is required)
+    cache : use the on-disk cache (key: geometry hash + grid settings)
+    progress : optional ``progress(done, total)`` during the precompute
+    """
+
+    kind = KIND_GRID
+
+    def __init__(self, flow, cfg, *, cache: bool = True, cache_dir=None, progress=None):
+        super().__init__(flow)
+        if cfg is None:
+            raise ValueError("GridEvaluator needs the config (its [flow] grid settings)")
+        self.settings = grid_settings(cfg)
+        self.direct = DirectEvaluator(flow)
+        key = hashlib.sha256(json.dumps(
+            {"geometry": flow.config_hash, "grid": self.settings, "format": GRID_FORMAT},
+            sort_keys=True).encode()).hexdigest()
+        store = ArrayCache("grid", key, cache_dir) if cache else None
+        arrays = store.load("grid") if store is not None else None
+        self.cache_status = store.last_status if store is not None else "disabled"
+        self.precompute_s = 0.0
+        if arrays is None:
+            import time
+
+            t0 = time.perf_counter()
+            arrays = self._precompute(progress)
+            self.precompute_s = time.perf_counter() - t0
+            if store is not None:
+                store.store("grid", arrays)
+        self.values = arrays["values"]
+        self.tables = arrays["tables"]
+        self.head = arrays["head"]
+        self.counts = arrays["counts"]
+        self.f = np.r_[self.direct.f, self.head]
+
+    def _precompute(self, progress) -> dict:
+        layout = build_layout(self.flow.geometry.points, self.settings)
+        nodes = leaf_nodes(layout["leaf_origin"], layout["leaf_dx"]).reshape(-1, 2)
+        values = np.empty((len(nodes), 4))
+        chunk = 1 << 16
+        for lo in range(0, len(nodes), chunk):
+            hi = min(len(nodes), lo + chunk)
+            v_c, v_b = self.direct.basis(nodes[lo:hi])
+            values[lo:hi, :2] = v_c
+            values[lo:hi, 2:] = v_b
+        return {
+            "values": values.reshape(-1, NODES, NODES, 4),
+            "tables": layout["tables"],
+            "head": layout["head"],
+            "counts": layout["counts"],
+        }
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.values.nbytes + self.tables.nbytes)
+
+    def pack(self):
+        return (self.kind, self.f, self.direct.a, self.values, self.tables)

@@ -1,0 +1,167 @@
+"""Many parameter sets in one compiled call (the sweep's engine).
+
+:func:`simulate_batch` integrates every (parameter set, bacterium) pair as an
+independent task in one parallel compiled call (``transport.integration =
+"independent"``), or every parameter set as one coupled system, in parallel over
+sets (``"coupled"``).  Only the metrics are kept.  Each task's arithmetic is
+independent of the others, so the results do not depend on the number of
+threads or on how the sets are split into batches (tests check this).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .. import metrics as M
+from ..cavity import breathing
+from ..cavity.flow import CavityFlow
+from ..config import Config
+from ..fields import Evaluator, make_evaluator
+from . import integrator as I
+from .run import PARAMETERS, check_starts, horizon, start_positions
+
+__all__ = ["BatchResult", "simulate_batch", "validate_batch_params"]
+
+
+@dataclass
+class BatchResult:
+    """Metrics of a batch of parameter sets (arrays of length n_sets).
+
+    ``status`` is 0 for success, else the integrator status code of the first
+    failed bacterium (:data:`squidflow.transport.integrator.STATUS_TEXT`);
+    ``message`` says which bacterium failed and when; metrics of failed sets
+    are NaN and must not be used.
+    """
+
+    params: np.ndarray  # (n, 4) U_B, omega, U_C, Y0
+    tau_tot_s: np.ndarray
+    tau_max_s: np.ndarray
+    horizon_s: np.ndarray
+    n_steps: np.ndarray
+    status: np.ndarray
+    message: list
+    seconds: float
+
+    def __len__(self) -> int:
+        return len(self.tau_tot_s)
+
+
+def validate_batch_params(params) -> np.ndarray:
+    """(n, 4) finite array of U_B, omega, U_C, Y0 with omega > 0 and U_B, U_C >= 0."""
+    arr = np.asarray(params, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise ValueError(f"params: expected shape (n, 4) with columns {', '.join(PARAMETERS)}, got {arr.shape}")
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        r = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"params: row {r} is not finite ({arr[r].tolist()})")
+    for col, name, ok, allowed in ((1, "omega", arr[:, 1] > 0, "> 0"), (0, "U_B", arr[:, 0] >= 0, ">= 0"),
+                                   (2, "U_C", arr[:, 2] >= 0, ">= 0")):
+        if not ok.all():
+            r = int(np.flatnonzero(~ok)[0])
+            raise ValueError(f"params: row {r} has {name} = {arr[r, col]!r}; allowed: {allowed}")
+    return np.ascontiguousarray(arr)
+
+
+@nb.njit(parallel=True, cache=True)
+def _coupled_sets(starts, params4, centres, contact_r, k, zone_r, rtol, atol, max_steps,
+                  kind, f, a, g, i, sample_t, pos, ev, res_f, res_i, bad):
+    """One coupled system per set, sets in parallel; starts (s, n, 2), params4 (s, 4) U_B, U_C, w, T."""
+    for q in nb.prange(starts.shape[0]):
+        r = I.integrate_coupled(starts[q], params4[q, 0], params4[q, 1], params4[q, 2], params4[q, 3],
+                                centres, contact_r, k, zone_r, rtol, atol, max_steps, kind, f, a, g, i,
+                                sample_t, pos[q], ev[q], res_f[q], res_i[q])
+        bad[q] = r[3]
+
+
+def simulate_batch(
+    cfg: Config,
+    params,
+    *,
+    flow: CavityFlow,
+    evaluator: Evaluator | None = None,
+) -> BatchResult:
+    """τ_tot and τ_max for each row of ``params`` (columns U_B, omega, U_C, Y0).
+
+    Parameters
+    ----------
+    cfg : validated Config (transport, metrics and breathing settings)
+    params : (n, 4) array
+    flow : the solved CavityFlow of ``cfg``
+    evaluator : velocity evaluator (default: ``flow.evaluator`` of ``cfg``)
+    """
+    t0 = time.perf_counter()
+    P = validate_batch_params(params)
+    tr, met = cfg.section("transport"), cfg.section("metrics")
+    ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
+    kind, f, a, g, i = ev.pack()
+    geom = flow.geometry
+    R = geom.radius
+    contact_r = R + tr["particle_radius"]
+    zone_r = R + met["zone_margin"]
+    centres = np.ascontiguousarray(geom.centres)
+    n_sets, nb_ = len(P), tr["n_bacteria"]
+    conv = cfg["breathing.convention"]
+    T = np.array([horizon(cfg, om) for om in P[:, 1]])
+    w = np.array([breathing.angular_rate(om, conv) for om in P[:, 1]])
+    starts = np.empty((n_sets, nb_, 2))
+    for s in range(n_sets):
+        starts[s] = start_positions(cfg, P[s, 3])
+    for Y0 in np.unique(P[:, 3]):
+        check_starts(flow, start_positions(cfg, Y0), contact_r)
+
+    sampled = met["method"] == "sampled"
+    if sampled:
+        n_smp = int(np.floor(T.max() / met["sample_interval"] + 1e-9)) + 1
+        sample_t = np.arange(n_smp) * met["sample_interval"]
+    else:
+        sample_t = np.zeros(0)
+    params4 = np.c_[P[:, 0], P[:, 2], w, T]
+    res_f = np.zeros((n_sets, nb_, 3))
+    res_i = np.zeros((n_sets, nb_, 6), dtype=np.int64)
+    ev_buf = np.zeros((n_sets, nb_, 0))
+    if tr["integration"] == "coupled":
+        pos = np.zeros((n_sets, nb_, len(sample_t), 2))
+        bad = np.full(n_sets, -1, dtype=np.int64)
+        _coupled_sets(starts, params4, centres, contact_r, tr["contact_k"], zone_r, tr["rtol"], tr["atol"],
+                      tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_buf, res_f, res_i, bad)
+    else:
+        task_params = np.repeat(params4, nb_, axis=0)
+        pos = np.zeros((n_sets * nb_, 0, 2))
+        I.integrate_tasks(starts.reshape(-1, 2), task_params, centres, contact_r, tr["contact_k"], zone_r,
+                          tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, False, pos,
+                          ev_buf.reshape(n_sets * nb_, 0), res_f.reshape(-1, 3), res_i.reshape(-1, 6))
+
+    dt = met["sample_interval"]
+    if sampled and tr["integration"] == "coupled":
+        total = np.zeros((n_sets, nb_))
+        longest = np.zeros((n_sets, nb_))
+        for s in range(n_sets):
+            m = int(np.searchsorted(sample_t, T[s], side="right"))
+            flags = M.in_zone(pos[s, :, :m], centres, zone_r)
+            total[s], longest[s] = M.sampled_metrics(flags, dt, met["streak_bug"])
+    elif sampled:  # the integrator's on-the-fly counters
+        total = res_i[:, :, 0] * dt
+        runs = res_i[:, :, 1] if met["streak_bug"] else np.maximum(res_i[:, :, 1], res_i[:, :, 2])
+        longest = runs * dt
+    else:
+        total, longest = res_f[:, :, 0], res_f[:, :, 1]
+    status_b = res_i[:, :, 5]
+    tau_tot = total.mean(axis=1)
+    tau_max = longest.max(axis=1)
+    status = np.zeros(n_sets, dtype=np.int64)
+    messages = [""] * n_sets
+    for s in np.flatnonzero((status_b != 0).any(axis=1)):
+        b = int(np.flatnonzero(status_b[s] != 0)[0])
+        status[s] = status_b[s, b]
+        messages[s] = (f"bacterium {b} (start x = {starts[s, b, 0]:.3f} µm): "
+                       f"{I.STATUS_TEXT[int(status_b[s, b])]} at t = {res_f[s, b, 2]:.6g} s")
+        tau_tot[s] = np.nan
+        tau_max[s] = np.nan
+    return BatchResult(params=P, tau_tot_s=tau_tot, tau_max_s=tau_max, horizon_s=T,
+                       n_steps=res_i[:, :, 3].sum(axis=1) if tr["integration"] != "coupled" else res_i[:, 0, 3],
+                       status=status, message=messages, seconds=time.perf_counter() - t0)
