@@ -3,8 +3,8 @@
 numba's cache of a compiled function is invalidated when *its own* file
 changes, not when a function it inlines from another file changes: an edited
 kernel could silently keep running its old compiled code.  squidflow therefore
-keys the whole cache by a hash of all its source files, so any change to any
-module recompiles everything once.  A user's own ``NUMBA_CACHE_DIR`` is
+keys the whole cache by a hash of all its modules that use numba, so any change
+to any of them recompiles everything once.  A user's own ``NUMBA_CACHE_DIR`` is
 respected (a subfolder keyed the same way is used inside it).
 """
 
@@ -17,11 +17,15 @@ from pathlib import Path
 
 
 def source_hash() -> str:
+    """Hash of every package module that uses numba (the others cannot affect compiled code)."""
     root = Path(__file__).parent
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
+        text = path.read_bytes()
+        if b"numba" not in text or path.name == "_numba_cache.py":
+            continue
         h.update(path.relative_to(root).as_posix().encode())
-        h.update(path.read_bytes())
+        h.update(text)
     return h.hexdigest()[:16]
 
 

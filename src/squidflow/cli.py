@@ -17,6 +17,7 @@ from .transport import TransportError
 COMMANDS = {
     "run": "the nominal simulation: metrics.json, trajectories, Figs 4 and 5",
     "flow": "breathing flow field: Fig 2, Fig 3, the breath-cycle animation and flow.json",
+    "check": "numerical checks with pass rules: tolerance (MODEL.md §4) and grid-evaluator accuracy gates",
     "convergence": "convergence of the flow with Stokeslet density (MODEL.md §8): convergence.csv and plot",
 }
 
@@ -42,6 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip Figs 4 and 5")
     p = sub.add_parser("flow", help=COMMANDS["flow"], description=COMMANDS["flow"])
     _add_config_args(p, "results/flow")
+    p = sub.add_parser("check", help=COMMANDS["check"], description=COMMANDS["check"])
+    p.add_argument("which", choices=("tolerance", "evaluator", "all"),
+                   help="tolerance: the 100x check; evaluator: the three grid gates; all: both")
+    _add_config_args(p, "results/check")
+    p.add_argument("--n-points", type=int, default=10_000, help="random points for the velocity gate")
+    p.add_argument("--n-sets", type=int, default=32, help="random parameter sets for the metric gate")
     p = sub.add_parser("convergence", help=COMMANDS["convergence"], description=COMMANDS["convergence"])
     _add_config_args(p, "results/convergence")
     p.add_argument("--rho", metavar="LIST", default=None,
@@ -66,6 +73,11 @@ def main(argv: list[str] | None = None) -> int:
             from .jobs.flow import flow_job
 
             flow_job(cfg, out)
+        elif args.command == "check":
+            from .jobs.check import check_job
+
+            ok = check_job(cfg, out, args.which, n_points=args.n_points, n_sets=args.n_sets)
+            return 0 if ok else 1
         elif args.command == "convergence":
             from .jobs.convergence import convergence_job, parse_rhos
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..cavity import build_flow
 from ..config import Config
+from ..fields import Evaluator, make_evaluator
 from ..progress import bar, stage
 from ..transport import simulate
 
@@ -18,6 +19,25 @@ def _save_npz(path: Path, **arrays) -> None:
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, **arrays)
     tmp.replace(path)
+
+
+def build_evaluator(cfg: Config, flow, verbose: bool = True) -> Evaluator:
+    """The config's velocity evaluator, with a progress bar for the grid precompute (if not cached)."""
+    name = cfg["flow.evaluator"]
+    if name != "grid":
+        return make_evaluator(name, flow, cfg)
+    pbar = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal pbar
+        if pbar is None:
+            pbar, _ = bar(total, "grid precompute", "nodes", verbose)
+        pbar.update(done - pbar.n)
+
+    ev = make_evaluator(name, flow, cfg, progress=progress)
+    if pbar is not None:
+        pbar.close()
+    return ev
 
 
 def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool = True) -> dict:
@@ -31,23 +51,25 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
     t0 = time.perf_counter()
     with stage(f"flow for preset {cfg.preset!r} (geometry, factorisation, caches)", verbose):
         flow = build_flow(cfg)
+    evaluator = build_evaluator(cfg, flow, verbose)
     setup_s = time.perf_counter() - t0
     n = cfg["transport.n_bacteria"]
 
     pbar, cb = bar(n, "nominal run", "bacteria", verbose)
     with pbar:
-        res = simulate(cfg, flow=flow, progress=cb)
+        res = simulate(cfg, flow=flow, evaluator=evaluator, progress=cb)
     fig_cycles = cfg["transport.figure_cycles"]
     t1 = time.perf_counter()
     with stage(f"trajectories for the figures ({fig_cycles:g} cycles, breathing and steady)", verbose):
-        fig = simulate(cfg, flow=flow, cycles=fig_cycles)
-        steady = simulate(cfg, flow=flow, cycles=fig_cycles, steady=True)
+        fig = simulate(cfg, flow=flow, evaluator=evaluator, cycles=fig_cycles)
+        steady = simulate(cfg, flow=flow, evaluator=evaluator, cycles=fig_cycles, steady=True)
     figure_runs_s = time.perf_counter() - t1
 
     metrics = res.metrics_dict()
     metrics["preset"] = cfg.preset
     metrics["config_hash"] = cfg.hash()
     metrics["evaluator"] = cfg["flow.evaluator"]
+    metrics["evaluator_cache_status"] = getattr(evaluator, "cache_status", "n/a")
     metrics["n_stokeslets"] = flow.geometry.n_stokeslets
     metrics["cache_status"] = flow.cache_status
     metrics["timing"] = {

@@ -63,7 +63,7 @@ def validate_batch_params(params) -> np.ndarray:
                                    (2, "U_C", arr[:, 2] >= 0, ">= 0")):
         if not ok.all():
             r = int(np.flatnonzero(~ok)[0])
-            raise ValueError(f"params: row {r} has {name} = {arr[r, col]!r}; allowed: {allowed}")
+            raise ValueError(f"params: row {r} has {name} = {float(arr[r, col])!r}; allowed: {allowed}")
     return np.ascontiguousarray(arr)
 
 

@@ -1,0 +1,89 @@
+"""Grid evaluator: accuracy gates at reduced size, exact fallback, cache (issue 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from squidflow import checks
+from squidflow.cavity import build_flow
+from squidflow.config import load_config
+from squidflow.fields import GridEvaluator, make_evaluator
+
+
+@pytest.fixture(scope="module")
+def cfg10():
+    return load_config("paper", overrides={"discretisation.rho": 10.0, "transport.n_bacteria": 10})
+
+
+@pytest.fixture(scope="module")
+def flow10(cfg10):
+    return build_flow(cfg10)
+
+
+@pytest.fixture(scope="module")
+def grid10(cfg10, flow10):
+    return make_evaluator("grid", flow10, cfg10)
+
+
+def test_velocity_gate_random_points_and_trajectories(cfg10, flow10, grid10):
+    res = checks.evaluator_point_check(cfg10, flow=flow10, grid=grid10, n_points=3000)
+    assert res["n_points"] == 3000
+    assert res["passed"], res
+    assert res["max_rel_error"] <= 1e-4
+
+
+def test_nominal_metric_gate(cfg10, flow10, grid10):
+    res = checks.evaluator_nominal_check(cfg10, flow=flow10, grid=grid10)
+    assert res["passed"], res
+    assert res["rule"] == "0.5 %"
+
+
+def test_random_set_gate(cfg10, flow10, grid10):
+    res = checks.evaluator_random_check(cfg10, flow=flow10, grid=grid10, n_sets=8)
+    assert res["failures"] == 0
+    assert res["passed"], res
+
+
+def test_direct_evaluator_is_the_reference_path(flow10, cfg10, rng):
+    """flow.evaluator = "direct" evaluates exactly the basis fields of the solve."""
+    de = make_evaluator("direct", flow10, cfg10)
+    pts = checks.cavity_points(flow10.geometry, 500, 0.5, rng)
+    c, b = de.basis(pts)
+    ref_c, ref_b = flow10.basis_velocity(pts)
+    scale = max(np.abs(ref_c).max(), np.abs(ref_b).max())
+    assert np.abs(c - ref_c).max() < 1e-12 * scale
+    assert np.abs(b - ref_b).max() < 1e-12 * scale
+
+
+def test_outside_the_grid_falls_back_to_the_exact_sum(flow10, cfg10, grid10):
+    de = make_evaluator("direct", flow10, cfg10)
+    far = np.array([[0.0, 1e5], [-3e4, -2e4], [5e3, 700.0]])
+    gc, gb = grid10.basis(far)
+    dc, db = de.basis(far)
+    np.testing.assert_array_equal(gc, dc)
+    np.testing.assert_array_equal(gb, db)
+
+
+def test_grid_cache_hit_corruption_and_key(tmp_path, cfg10, flow10):
+    a = GridEvaluator(flow10, cfg10, cache_dir=tmp_path)
+    assert a.cache_status.startswith("miss")
+    b = GridEvaluator(flow10, cfg10, cache_dir=tmp_path)
+    assert b.cache_status == "hit"
+    np.testing.assert_array_equal(a.values, b.values)
+    entry = next(tmp_path.glob("grid-*"))
+    f = entry / "grid.npz"
+    raw = bytearray(f.read_bytes())
+    raw[len(raw) // 3] ^= 0x5A
+    f.write_bytes(bytes(raw))
+    c = GridEvaluator(flow10, cfg10, cache_dir=tmp_path)
+    assert c.cache_status.startswith("corrupted")
+    np.testing.assert_array_equal(a.values, c.values)
+    d = GridEvaluator(flow10, cfg10.with_overrides({"flow.grid_refine2": 3.0}), cache_dir=tmp_path)
+    assert d.cache_status.startswith("miss")
+    assert len(list(tmp_path.glob("grid-*"))) == 2
+
+
+def test_unknown_evaluator_lists_choices(flow10):
+    with pytest.raises(ValueError, match=r"flow.evaluator: unknown evaluator 'fmm'; allowed: 'direct', 'grid'"):
+        make_evaluator("fmm", flow10)
