@@ -22,7 +22,7 @@ from ..cavity.flow import CavityFlow
 from ..config import Config
 from ..fields import Evaluator, make_evaluator
 from . import integrator as I
-from .run import PARAMETERS, check_starts, horizon, start_positions
+from .run import PARAMETERS, check_starts, horizon, sample_times, start_positions
 
 __all__ = ["BatchResult", "simulate_batch", "validate_batch_params"]
 
@@ -116,8 +116,7 @@ def simulate_batch(
 
     sampled = met["method"] == "sampled"
     if sampled:
-        n_smp = int(np.floor(T.max() / met["sample_interval"] + 1e-9)) + 1
-        sample_t = np.arange(n_smp) * met["sample_interval"]
+        sample_t = sample_times(T.max(), met["sample_interval"])
     else:
         sample_t = np.zeros(0)
     params4 = np.c_[P[:, 0], P[:, 2], w, T]
@@ -141,7 +140,7 @@ def simulate_batch(
         total = np.zeros((n_sets, nb_))
         longest = np.zeros((n_sets, nb_))
         for s in range(n_sets):
-            m = int(np.searchsorted(sample_t, T[s], side="right"))
+            m = int(np.searchsorted(sample_t, T[s] * (1 + I.HORIZON_SLACK), side="right"))
             flags = M.in_zone(pos[s, :, :m], centres, zone_r)
             total[s], longest[s] = M.sampled_metrics(flags, dt, met["streak_bug"])
     elif sampled:  # the integrator's on-the-fly counters

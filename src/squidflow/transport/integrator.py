@@ -19,8 +19,9 @@ Two drivers:
 
 Zone metrics (MODEL.md §5) are computed inside the step loop from the dense
 output: entry/exit times are roots of g(t) = min_a |x(t) − x_a| − r_zone, found
-by sampling g at ``N_SUB`` + 1 points of each accepted step and refining every
-sign change with the Illinois method.  Sampled metrics (MODEL.md §10) are
+by sampling g at ``N_SUB`` + 1 points of each accepted step, cutting pieces
+near the zone boundary finer (see :func:`zone_step`) and refining every sign
+change with the Illinois method.  Sampled metrics (MODEL.md §10) are
 taken at given sample times from the same dense output.
 
 Status codes: 0 ok, 1 step budget exhausted, 2 non-finite state, 3 step size
@@ -41,8 +42,10 @@ OK, MAX_STEPS, NON_FINITE, STEP_UNDERFLOW = 0, 1, 2, 3
 STATUS_TEXT = {OK: "ok", MAX_STEPS: "step budget exhausted", NON_FINITE: "non-finite state",
                STEP_UNDERFLOW: "step size underflow"}
 
-N_SUB = 4  # sub-samples of g per step for zone crossings
+N_SUB = 4  # pieces per step (and per refinement) when looking for zone crossings
+MAX_DEPTH = 4  # refinement levels of a piece near the zone boundary (finest: h / 4**4)
 ROOT_TOL = 1e-13  # relative tolerance in θ for crossing times
+HORIZON_SLACK = 1e-9  # sample times within this (relative) beyond T belong to the last step
 
 
 # ----------------------------------------------------------------------------- model
@@ -117,22 +120,80 @@ def _crossing(x0, y0, Q, th_a, g_a, th_b, g_b, centres, zone_r):
 def zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total, longest, n_ev, ev_out, centres, zone_r):
     """Zone crossings within one accepted step [t, t + h] from its dense output.
 
+    The step is cut into ``N_SUB`` pieces; a piece whose chord is at least half
+    of |g_a| + |g_b| (a path that long could dip across the zone boundary and
+    back between its end points) is cut again into ``N_SUB``, down to
+    ``MAX_DEPTH`` levels (h / 4^4); sign changes of g at the finest pieces are
+    refined by the Illinois method.  Pieces are visited in time order.
+
     ``gz`` is g at the step start.  Returns the updated
     (g at the step end, entry time of the current stay, total, longest, event count).
     """
-    th_prev = 0.0
-    g_prev = gz
+    # explicit stack of pieces (θa, ga, xa, ya, θb, gb, xb, yb, depth), visited in time order
+    st = np.empty((4 * MAX_DEPTH + 8, 9))
+    top = 0
+    # the N_SUB base pieces, pushed in reverse so the first is popped first
+    pts = np.empty((N_SUB + 1, 3))
+    pts[0, 0] = x
+    pts[0, 1] = y
+    pts[0, 2] = gz
     for q in range(1, N_SUB + 1):
-        th = q / N_SUB
         if q == N_SUB:
-            gq = zone_g(xn, yn, centres, zone_r)
+            xq, yq = xn, yn
         else:
-            xq, yq = dense_eval(x, y, Q, th)
-            gq = zone_g(xq, yq, centres, zone_r)
-        if (gq <= 0.0) != (g_prev <= 0.0):
-            thc = _crossing(x, y, Q, th_prev, g_prev, th, gq, centres, zone_r)
+            xq, yq = dense_eval(x, y, Q, q / N_SUB)
+        pts[q, 0] = xq
+        pts[q, 1] = yq
+        pts[q, 2] = zone_g(xq, yq, centres, zone_r)
+    for q in range(N_SUB, 0, -1):
+        st[top, 0] = (q - 1) / N_SUB
+        st[top, 1] = pts[q - 1, 2]
+        st[top, 2] = pts[q - 1, 0]
+        st[top, 3] = pts[q - 1, 1]
+        st[top, 4] = q / N_SUB
+        st[top, 5] = pts[q, 2]
+        st[top, 6] = pts[q, 0]
+        st[top, 7] = pts[q, 1]
+        st[top, 8] = 1.0
+        top += 1
+    while top > 0:
+        top -= 1
+        tha = st[top, 0]
+        ga = st[top, 1]
+        xa = st[top, 2]
+        ya = st[top, 3]
+        thb = st[top, 4]
+        gb = st[top, 5]
+        xb = st[top, 6]
+        yb = st[top, 7]
+        depth = int(st[top, 8])
+        chord = math.sqrt((xb - xa) ** 2 + (yb - ya) ** 2)
+        if depth < MAX_DEPTH and chord >= 0.5 * (abs(ga) + abs(gb)):
+            prev_th, prev_g, prev_x, prev_y = tha, ga, xa, ya
+            for q in range(1, N_SUB + 1):
+                thq = tha + (thb - tha) * q / N_SUB
+                if q == N_SUB:
+                    xq, yq, gq = xb, yb, gb
+                else:
+                    xq, yq = dense_eval(x, y, Q, thq)
+                    gq = zone_g(xq, yq, centres, zone_r)
+                # child q spans (prev, q); pushed so that child 1 is popped first
+                st[top + N_SUB - q, 0] = prev_th
+                st[top + N_SUB - q, 1] = prev_g
+                st[top + N_SUB - q, 2] = prev_x
+                st[top + N_SUB - q, 3] = prev_y
+                st[top + N_SUB - q, 4] = thq
+                st[top + N_SUB - q, 5] = gq
+                st[top + N_SUB - q, 6] = xq
+                st[top + N_SUB - q, 7] = yq
+                st[top + N_SUB - q, 8] = depth + 1.0
+                prev_th, prev_g, prev_x, prev_y = thq, gq, xq, yq
+            top += N_SUB
+            continue
+        if (gb <= 0.0) != (ga <= 0.0):
+            thc = _crossing(x, y, Q, tha, ga, thb, gb, centres, zone_r)
             tc = t + thc * h
-            if gq <= 0.0:  # entry
+            if gb <= 0.0:  # entry
                 t_entry = tc
             else:  # exit
                 dur = tc - t_entry
@@ -142,9 +203,7 @@ def zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total, longest, n_ev, ev_out, 
             if n_ev < ev_out.shape[0]:
                 ev_out[n_ev] = tc
             n_ev += 1
-        th_prev = th
-        g_prev = gq
-    return g_prev, t_entry, total, longest, n_ev
+    return pts[N_SUB, 2], t_entry, total, longest, n_ev
 
 
 # ----------------------------------------------------------------------------- one task
@@ -259,8 +318,10 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
         dense_coefficients(K, h, Q)
         gz, t_entry, total, longest, n_ev = zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total,
                                                       longest, n_ev, ev_out, centres, zone_r)
-        # samples inside (t, t_new] (and t = 0 on the first step)
-        while js < m and sample_t[js] <= t_new:
+        # samples inside (t, t_new] (and t = 0 on the first step); the last step also takes
+        # samples that exceed T only by rounding (e.g. 300 × 0.1 s > 30 s by one ulp)
+        t_lim = t_new + HORIZON_SLACK * max(1.0, T) if last else t_new
+        while js < m and sample_t[js] <= t_lim:
             th = (sample_t[js] - t) / h
             if th < 0.0:
                 th = 0.0
@@ -453,7 +514,8 @@ def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rto
             break
         t_new = T if done else t + h
         js_end = js
-        while js_end < m and sample_t[js_end] <= t_new:
+        t_lim = t_new + HORIZON_SLACK * max(1.0, T) if done else t_new
+        while js_end < m and sample_t[js_end] <= t_lim:
             js_end += 1
         for b in range(n):
             for j in range(7):

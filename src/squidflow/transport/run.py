@@ -116,6 +116,8 @@ def horizon(cfg: Config, omega: float, cycles: float | None = None) -> float:
     """T for the metrics: ``horizon_cycles`` breath cycles, or the fixed horizon (MODEL.md §4, §10)."""
     tr = cfg.section("transport")
     if cycles is not None:
+        if isinstance(cycles, bool) or not isinstance(cycles, (int, float)) or not (0 < cycles < float("inf")):
+            raise ValueError(f"cycles: got {cycles!r}; allowed: a finite number > 0")
         return float(cycles) * breathing.period(omega, cfg["breathing.convention"])
     if tr["horizon"] == "fixed":
         return tr["horizon_fixed_s"]
@@ -128,6 +130,12 @@ def start_positions(cfg: Config, Y0: float) -> np.ndarray:
     x = np.linspace(tr["x_start_min"], tr["x_start_max"], tr["n_bacteria"])
     y0 = cfg["geometry.pair_centre"][1] - Y0
     return np.c_[x, np.full_like(x, y0)]
+
+
+def sample_times(T: float, dt: float) -> np.ndarray:
+    """0, dt, 2 dt, … up to T (a last time that exceeds T by rounding is set to T)."""
+    k = np.arange(int(np.floor(T / dt + 1e-9)) + 1)
+    return np.minimum(k * dt, T)
 
 
 def check_starts(flow: CavityFlow, starts: np.ndarray, contact_radius: float) -> None:
@@ -204,8 +212,8 @@ def simulate(
         raise ValueError(f"output_interval: got {dt_out!r}; allowed: a number > 0")
 
     # saved times: output grid plus the metric samples (MODEL.md §10), merged
-    out_t = np.arange(int(np.floor(T / dt_out + 1e-9)) + 1) * dt_out
-    smp_t = np.arange(int(np.floor(T / met["sample_interval"] + 1e-9)) + 1) * met["sample_interval"]
+    out_t = sample_times(T, dt_out)
+    smp_t = sample_times(T, met["sample_interval"])
     all_t = np.concatenate([out_t, smp_t])
     order = np.argsort(all_t, kind="stable")
     sample_t = np.ascontiguousarray(all_t[order])
