@@ -15,6 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
+	$(BIN)/squidflow run --preset paper --out $(OUT)/run
 	$(BIN)/squidflow flow --preset paper --out $(OUT)/flow
 
 test: $(STAMP)
@@ -22,6 +23,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_mrs.py
+	$(BIN)/python benchmarks/bench_transport.py
 
 clean:
 	rm -rf $(VENV) $(OUT)
