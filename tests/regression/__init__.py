@@ -1,0 +1,1 @@
+"""Regression of tiny nominal runs against stored results."""

@@ -1,0 +1,76 @@
+"""Tiny nominal runs of both presets against the results stored in ``data/nominal.json``.
+
+The stored file is written by ``make_reference.py`` (run by hand when a change
+of results is intended).  Each case is a full :func:`squidflow.simulate` call:
+geometry, LU solve of the two basis flows, compiled transport, metrics.
+
+Tolerances
+----------
+Metrics: relative 1e-9 (absolute floor 1e-12 s for metrics that are zero).
+Final positions: absolute 1e-7 µm (positions are O(500 µm), i.e. ~2e-10 relative).
+
+Why these: the run is deterministic on one machine (each bacterium's arithmetic is
+independent of threads and batching, see ``test_tasks_independent_of_batching``),
+so the only legitimate differences come from rounding in the flow solve on another
+BLAS/CPU.  Perturbing the basis forces by a relative 1e-13 (1e-11) changes the
+``paper`` metrics by 1e-11 (4e-10) relative and the positions by 2e-10 µm (2e-8 µm):
+smooth propagation, inside the tolerances.  Anything that changes the model or the
+numerics moves the results by much more: 10 % on rtol alone (the preset's 1e-5)
+changes the metrics by 3e-4 relative and the positions by 1e-3 µm, five orders
+above the tolerances.  The sampled metrics of the ``published-code`` case are
+multiples of 0.1 s and are reproduced exactly unless a sample sits within rounding
+of the zone boundary.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from squidflow.cavity import build_flow
+from squidflow.config import load_config
+
+from .make_reference import CASES, METRIC_KEYS, run_case
+
+STORED = json.loads((Path(__file__).with_name("data") / "nominal.json").read_text())
+
+METRIC_RTOL, METRIC_ATOL = 1e-9, 1e-12  # s
+POSITION_ATOL = 1e-7  # µm
+
+
+def test_stored_cases_are_the_defined_cases():
+    assert set(STORED["cases"]) == set(CASES)
+    for name, case in CASES.items():
+        stored = STORED["cases"][name]
+        assert {k: stored[k] for k in ("preset", "overrides", "params")} == case
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_nominal_regression(name):
+    case, ref = CASES[name], STORED["cases"][name]["result"]
+    cfg = load_config(case["preset"], overrides=case["overrides"])
+    got = run_case(case, flow=build_flow(cfg))
+    assert got["method"] == ref["method"]
+    assert got["horizon_s"] == pytest.approx(ref["horizon_s"], rel=1e-15)
+    assert got["final_time_s"] == pytest.approx(ref["final_time_s"], rel=1e-15)
+    for key in METRIC_KEYS:
+        np.testing.assert_allclose(got[key], ref[key], rtol=METRIC_RTOL, atol=METRIC_ATOL, err_msg=key)
+    np.testing.assert_allclose(got["final_positions_um"], ref["final_positions_um"], rtol=0, atol=POSITION_ATOL)
+
+
+def test_stored_results_are_meaningful():
+    """The stored cases exercise what they should: bacteria reach the zone in both, the
+    continuous and sampled methods, and the published code's streak bug (a bacterium in
+    the zone at the last sample has time in the zone but no counted stay)."""
+    paper, pub = STORED["cases"]["paper"]["result"], STORED["cases"]["published-code"]["result"]
+    assert paper["method"] == "continuous" and pub["method"] == "sampled"
+    for res in (paper, pub):
+        assert res["tau_tot_s"] > 0 and res["tau_max_s"] > 0
+        assert all(np.isfinite(v) for key in METRIC_KEYS for v in np.atleast_1d(res[key]))
+    assert paper["horizon_s"] == pytest.approx(2 / 3) and pub["horizon_s"] == 3.0
+    total, longest = np.array(pub["total_s"]), np.array(pub["longest_s"])
+    assert np.any((total > 0) & (longest == 0))
+    np.testing.assert_allclose(total / 0.1, np.round(total / 0.1), atol=1e-9)
