@@ -84,3 +84,10 @@ def test_geometry_hash_ignores_non_geometry_keys():
     c = a.with_overrides({"cilia.zero_angle_right_outer_deg": 3.0})
     assert a.geometry_hash() == b.geometry_hash()
     assert a.geometry_hash() != c.geometry_hash()
+
+
+def test_public_api_names_resolve():
+    import squidflow
+
+    for name in squidflow.__all__:
+        assert getattr(squidflow, name) is not None

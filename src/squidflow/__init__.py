@@ -17,7 +17,7 @@ from ._numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()
 
-from .cavity import CavityFlow  # noqa: E402, Geometry, build_flow, build_geometry
+from .cavity import CavityFlow, Geometry, build_flow, build_geometry  # noqa: E402
 from .config import Config, ConfigError, load_config  # noqa: E402
 from .transport import TransportResult, simulate  # noqa: E402
 
