@@ -32,11 +32,12 @@ def source_hash() -> str:
 def configure() -> Path:
     from .cache import default_cache_dir
 
-    user = os.environ.get("SQUIDFLOW_USER_NUMBA_CACHE_DIR")
-    if user is None:  # first import in this process tree: remember the user's own choice
-        user = os.environ.get("NUMBA_CACHE_DIR", "")
-        os.environ["SQUIDFLOW_USER_NUMBA_CACHE_DIR"] = user
-    root = Path(user) if user else default_cache_dir() / "numba"
+    root = os.environ.get("SQUIDFLOW_USER_NUMBA_CACHE_DIR")
+    if root is None:  # first import in this process tree: the user's choice, else our default
+        root = os.environ.get("NUMBA_CACHE_DIR") or str(default_cache_dir() / "numba")
+        # child processes (workers, subprocess tests) inherit the same root
+        os.environ["SQUIDFLOW_USER_NUMBA_CACHE_DIR"] = root
+    root = Path(root)
     path = root / f"squidflow-{source_hash()}"
     os.environ["NUMBA_CACHE_DIR"] = str(path)
     if "numba" in sys.modules:  # numba already imported: set its runtime config too

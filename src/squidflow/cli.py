@@ -19,6 +19,10 @@ COMMANDS = {
     "flow": "breathing flow field: Fig 2, Fig 3, the breath-cycle animation and flow.json",
     "check": "numerical checks with pass rules: tolerance (MODEL.md §4) and grid-evaluator accuracy gates",
     "convergence": "convergence of the flow with Stokeslet density (MODEL.md §8): convergence.csv and plot",
+    "sweep": "the Saltelli sweep for the sensitivity study (MODEL.md §6): chunked, resumable, results.parquet",
+    "analyze": "Sobol' indices S1, S2, ST with intervals and the Fig 7 subsets of a sweep folder (MODEL.md §6)",
+    "figures": "rebuild Figs 6, 7 and the supplementary study figures of a sweep folder from saved results",
+    "reproduce": "everything: flow, nominal run, convergence, sweep, analysis and every figure, with an index page",
 }
 
 
@@ -53,6 +57,44 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(p, "results/convergence")
     p.add_argument("--rho", metavar="LIST", default=None,
                    help="comma-separated densities (default 5,10,20,30; 40 and 60 are opt-in)")
+    p = sub.add_parser("sweep", help=COMMANDS["sweep"], description=COMMANDS["sweep"] + ". To continue an "
+                       "interrupted sweep, repeat its command with --resume.")
+    _add_config_args(p, "results/sweep")
+    p.add_argument("--model", default="squid", choices=("squid", "ishigami", "ishigami-slow"),
+                   metavar="{squid,ishigami}",
+                   help="squid (default) or SALib's Ishigami function, a check of the pipeline "
+                        "(ishigami-slow: the same, 0.5 s per chunk, a test aid)")
+    p.add_argument("--n-base", type=int, metavar="N",
+                   help="Saltelli base samples, a power of 2: N (2D + 2) sets (default: study.n_base)")
+    p.add_argument("--seed", type=int, metavar="S", help="non-zero Sobol' scrambling seed (default: study.seed)")
+    p.add_argument("--executor", default="local", choices=("local", "dask"),
+                   help="local: a process pool (default); dask: a LocalCluster, or --scheduler")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="dask: address of a running scheduler, tcp://HOST:PORT (dask scheduler / dask worker, "
+                        "or dask_jobqueue.SLURMCluster's scheduler_address)")
+    p.add_argument("--workers", type=int, metavar="K",
+                   help="worker processes (default: the usable cores; local with 1: in-process)")
+    p.add_argument("--chunk-size", type=int, metavar="C", help="parameter sets per chunk file "
+                   "(default: study.chunk_size)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep in --out, reusing every verified finished chunk")
+    from .study.analysis import POLICIES
+
+    p = sub.add_parser("analyze", help=COMMANDS["analyze"], description=COMMANDS["analyze"])
+    p.add_argument("directory", metavar="DIR", help="sweep folder: manifest.json, samples.npy, results.parquet")
+    p.add_argument("--policy", default="refuse", choices=tuple(POLICIES),
+                   help="missing or failed rows: " + "; ".join(f"{k}: {v}" for k, v in POLICIES.items()))
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                   help="override an analysis setting over DIR/config.toml, e.g. --set study.bootstrap_resamples=1000")
+    p = sub.add_parser("figures", help=COMMANDS["figures"], description=COMMANDS["figures"])
+    p.add_argument("directory", metavar="DIR", help="sweep folder (after squidflow analyze)")
+    p = sub.add_parser("reproduce", help=COMMANDS["reproduce"], description=COMMANDS["reproduce"])
+    _add_config_args(p, "results/reproduce")
+    p.add_argument("--scale", default="quick", choices=("quick", "full"),
+                   help="quick: study.quick_n_base base samples (default); full: study.n_base (81,920 sets)")
+    p.add_argument("--executor", default="local", choices=("local", "dask"), help="sweep executor")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask: address of a running scheduler")
+    p.add_argument("--workers", type=int, metavar="K", help="sweep worker processes")
     return parser
 
 
@@ -62,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    if args.command in ("analyze", "figures"):
+        return _sweep_folder_command(args)
     try:
         cfg = load_config(args.preset, args.config, args.overrides)
         out = Path(args.out)
@@ -82,7 +126,49 @@ def main(argv: list[str] | None = None) -> int:
             from .jobs.convergence import convergence_job, parse_rhos
 
             convergence_job(cfg, out, rhos=parse_rhos(args.rho))
+        elif args.command == "sweep":
+            from .study.sweep import sweep_job
+
+            try:
+                sweep_job(cfg, out, model=args.model, n_base=args.n_base, seed=args.seed,
+                          chunk_size=args.chunk_size, executor=args.executor, workers=args.workers,
+                          scheduler=args.scheduler, resume=args.resume)
+            except ConnectionError as exc:
+                print(f"squidflow sweep: error: {exc}", file=sys.stderr)
+                return 2
+            except KeyboardInterrupt:
+                print("squidflow sweep: interrupted; finished chunks are kept, continue with --resume",
+                      file=sys.stderr)
+                return 130
+        elif args.command == "reproduce":
+            from .jobs.reproduce import reproduce_job
+
+            reproduce_job(cfg, out, scale=args.scale, executor=args.executor, workers=args.workers,
+                          scheduler=args.scheduler)
+    except ConnectionError as exc:
+        print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except (ConfigError, ValueError, TransportError) as exc:
+        print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _sweep_folder_command(args) -> int:
+    """``analyze`` and ``figures``: commands on an existing sweep folder."""
+    try:
+        if args.command == "analyze":
+            from .study.analysis import analysis_config, analyze_job, summary_text
+
+            summary = analyze_job(args.directory, policy=args.policy,
+                                  config=analysis_config(args.directory, args.overrides))
+            print(summary_text(summary), file=sys.stderr)
+        else:
+            from .figures.study import render_study_figures
+
+            for path in render_study_figures(args.directory):
+                print(path)
+    except ValueError as exc:  # ConfigError is a ValueError
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0

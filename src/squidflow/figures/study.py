@@ -392,6 +392,9 @@ def plot_indices(ax: Axes, sobol_metric: dict, significance: float, *, labels=No
     ``conf`` values are interval half-widths, as SALib reports them).
     """
     names = sobol_metric["names"]
+    # JSON lists (null -> NaN) or arrays alike
+    sobol_metric = {k: np.array([np.nan if v is None else v for v in sobol_metric[k]], dtype=float)
+                    for k in ("S1", "S1_conf", "ST", "ST_conf")}
     labels = labels or [_symbols().get(n, n) for n in names]
     x = np.arange(len(names))
     w = 0.38

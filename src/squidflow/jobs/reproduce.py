@@ -1,0 +1,142 @@
+"""``squidflow reproduce``: every result and figure of the study into one folder.
+
+Layout of ``OUT``::
+
+    flow/         squidflow flow         Figs 2-3, flow animation, flow.json
+    run/          squidflow run          metrics.json, trajectories, Figs 4-5
+    convergence/  squidflow convergence  convergence.csv and plot (supplement)
+    sweep/        squidflow sweep + analyze, extremes, Figs 6-7, supplementary figures
+    index.md      every figure and the key numbers
+    reproduce.json  wall times of each stage and the settings used
+
+``--scale quick`` uses ``study.quick_n_base`` base samples (64: 640 sets);
+``full`` uses ``study.n_base`` (8192: 81,920 sets).  Each stage reuses the
+on-disk caches; the sweep stage resumes a matching earlier sweep in ``OUT``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..config import Config
+from ..progress import stage
+
+SCALES = ("quick", "full")
+
+
+def _timed(times: dict, name: str, fn, verbose: bool):
+    t0 = time.perf_counter()
+    with stage(name, verbose):
+        out = fn()
+    times[name] = time.perf_counter() - t0
+    return out
+
+
+def reproduce_job(cfg: Config, out_dir: Path, *, scale: str = "quick", executor: str = "local",
+                  workers: int | None = None, scheduler: str | None = None, verbose: bool = True) -> dict:
+    """Run the whole pipeline for ``cfg`` into ``out_dir``; returns the summary written to reproduce.json."""
+    if scale not in SCALES:
+        raise ValueError(f"--scale: got {scale!r}; allowed: {', '.join(SCALES)}")
+    from ..cavity import build_flow
+    from ..study.analysis import analyze_job
+    from ..study.extremes import compute_extremes
+    from ..study.sweep import sweep_job
+    from .convergence import convergence_job, parse_rhos
+    from .flow import flow_job
+    from .run import build_evaluator, run_job
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg.write(out)
+    n_base = cfg["study.quick_n_base"] if scale == "quick" else cfg["study.n_base"]
+    # enough chunks to keep every worker busy on the small quick sweep
+    chunk_size = min(cfg["study.chunk_size"], max(1, n_base * 10 // 8))
+    times: dict[str, float] = {}
+    t_all = time.perf_counter()
+    flow_info = _timed(times, "flow", lambda: flow_job(cfg, out / "flow"), verbose)
+    metrics = _timed(times, "nominal run", lambda: run_job(cfg, out / "run", verbose=verbose), verbose)
+    conv = _timed(times, "convergence", lambda: convergence_job(cfg, out / "convergence", rhos=parse_rhos(None)),
+                  verbose)
+    sweep_dir = out / "sweep"
+    resume = (sweep_dir / "manifest.json").is_file()
+    sweep = _timed(times, f"sweep ({scale}, N = {n_base})",
+                   lambda: sweep_job(cfg, sweep_dir, n_base=n_base, chunk_size=chunk_size, executor=executor,
+                                     workers=workers, scheduler=scheduler, resume=resume, verbose=verbose),
+                   verbose)
+    analysis = _timed(times, "analysis", lambda: analyze_job(sweep_dir, config=cfg), verbose)
+    (sweep_dir / "nominal.json").write_text(json.dumps(
+        {"tau_tot_s": metrics["tau_tot_s"], "tau_max_s": metrics["tau_max_s"], "source": "run/metrics.json"}))
+
+    def extremes():
+        flow = build_flow(cfg)
+        return compute_extremes(cfg, sweep_dir, flow=flow, evaluator=build_evaluator(cfg, flow, verbose))
+
+    _timed(times, "extreme-parameter trajectories", extremes, verbose)
+    from ..figures.study import render_study_figures
+
+    figs = _timed(times, "study figures", lambda: render_study_figures(sweep_dir, cfg=cfg), verbose)
+    times["total"] = time.perf_counter() - t_all
+    summary = {
+        "preset": cfg.preset, "scale": scale, "n_base": n_base, "n_sets": sweep["n_sets"],
+        "n_failed": sweep["n_failed"], "executor": executor, "seconds": times,
+        "nominal": {k: metrics[k] for k in ("tau_tot_s", "tau_max_s", "horizon_s")},
+        "config_hash": cfg.hash(),
+    }
+    (out / "reproduce.json").write_text(json.dumps(summary, indent=1))
+    write_index(out, cfg, summary, flow_info, conv, analysis, [Path(f) for f in figs])
+    if verbose:
+        print(f"[squidflow] reproduce ({scale}) done in {times['total']:.0f} s; open {out / 'index.md'}",
+              file=sys.stderr)
+    return summary
+
+
+def _fmt_indices(sobol: dict, metric: str) -> list[str]:
+    d = sobol[metric]
+    rows = ["| parameter | S1 | ST |", "|---|---|---|"]
+    for k, name in enumerate(d["names"]):
+        s1, c1, st, ct = d["S1"][k], d["S1_conf"][k], d["ST"][k], d["ST_conf"][k]
+        fmt = lambda v, c: "n/a" if v is None else f"{v:.3f} ± {c:.3f}"  # noqa: E731
+        rows.append(f"| {name} | {fmt(s1, c1)} | {fmt(st, ct)} |")
+    return rows
+
+
+def write_index(out: Path, cfg: Config, summary: dict, flow_info: dict, conv: dict, analysis: dict,
+                study_figs: list[Path]) -> Path:
+    """``index.md``: each figure (PNG) and the key numbers, with links to the data."""
+    sobol = json.loads((out / "sweep" / "sobol.json").read_text())
+    t = summary["seconds"]
+    peaks = flow_info.get("peak_speed_um_s", {})
+    lines = [
+        f"# squidflow reproduction: preset `{cfg.preset}`, scale `{summary['scale']}`",
+        "",
+        f"Config hash `{summary['config_hash'][:16]}`; resolved config: [config.toml](config.toml). "
+        f"Wall time {t['total']:.0f} s (stages in [reproduce.json](reproduce.json)).",
+        "",
+        "## Key numbers",
+        "",
+        f"- Nominal τ_tot = {summary['nominal']['tau_tot_s']:.4f} s, τ_max = {summary['nominal']['tau_max_s']:.4f} s "
+        f"over T = {summary['nominal']['horizon_s']:.3g} s ([run/metrics.json](run/metrics.json)).",
+        f"- Flow at exhale: peak speeds {', '.join(f'{k} {v:.1f} µm/s' for k, v in peaks.items() if isinstance(v, (int, float)))} "
+        "([flow/flow.json](flow/flow.json)).",
+        f"- Sweep: N = {summary['n_base']}, {summary['n_sets']} parameter sets, {summary['n_failed']} failed, "
+        f"{t.get(next(k for k in t if k.startswith('sweep')), 0):.0f} s ([sweep/results.parquet](sweep/results.parquet)).",
+        "",
+    ]
+    for metric in ("tau_tot_s", "tau_max_s"):
+        if metric in sobol:
+            lines += [f"### Sobol' indices of {metric} (95 % intervals)", "", *_fmt_indices(sobol, metric), ""]
+    lines += ["## Figures", ""]
+    figs = [("Fig 2: geometry and cilia slip", "flow/fig2.png"), ("Fig 3: the breathing flow", "flow/fig3.png"),
+            ("Flow animation", "flow/flow_cycle.gif"), ("Fig 4: trajectories", "run/fig4.png"),
+            ("Fig 5: critical-zone metrics", "run/fig5.png"), ("Bacteria animation", "run/bacteria_cycle.gif")]
+    figs += [(p.stem, str(p.relative_to(out))) for p in study_figs if p.suffix == ".png"]
+    figs += [("Supplement: convergence", "convergence/convergence.png")]
+    for title, rel in figs:
+        if (out / rel).is_file():
+            lines += [f"### {title}", "", f"![{title}]({rel})", ""]
+    path = out / "index.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,532 @@
+"""The sensitivity sweep: sample, run in chunks, resume, assemble (MODEL.md §6).
+
+:func:`run_sweep` draws the Saltelli sample (:func:`~squidflow.study.sampling.saltelli_sample`),
+splits it into chunks of ``chunk_size`` consecutive rows, computes them with an
+executor (:mod:`squidflow.study.executors`) and writes each chunk as soon as it
+is finished.  The sweep folder::
+
+    DIR/manifest.json          what the sweep is (below); written first, rewritten at the end of every run
+    DIR/samples.npy            the sample matrix, (N (2D + 2), D), columns = problem names
+    DIR/config.toml            the resolved config (when the model has one)
+    DIR/chunks/chunk-00000.parquet         rows sample_index in [k C, (k + 1) C) of chunk k
+    DIR/chunks/chunk-00000.parquet.sha256  its SHA-256, in ``sha256sum`` format
+    DIR/results.parquet        every row, sorted by sample_index (when all chunks are done)
+
+Columns of the chunks and of ``results.parquet``: ``sample_index``, the
+parameter names (``U_B, omega, U_C, Y0``), the outputs (``tau_tot_s,
+tau_max_s``), ``status`` (0 = success), ``message`` (why a set failed, else
+``""``), the model's extras (``n_steps``, ``horizon_s``) and ``seconds`` (wall
+time per set).  A failed set keeps its row, with a non-zero status, a message
+and NaN outputs; no row is ever dropped.
+
+Crash safety.  A chunk is written to a temporary file, flushed, fsync'ed and
+renamed over its final name (``os.replace``, atomic); its checksum file is
+written the same way *after* it.  A kill at any moment therefore leaves each
+chunk either complete with its checksum, or without a checksum (not done), or
+as a stray temporary file (deleted on resume).  On ``resume`` a chunk counts as
+done only if its checksum matches, it reads back as Parquet, its
+``sample_index`` is exactly its range and its parameter columns equal the
+matching rows of ``samples.npy``; anything else is deleted (the log says why)
+and rerun.  Chunks are never recomputed once valid, and each row's values do
+not depend on the chunking, the executor or the thread count, so a resumed
+sweep gives the table of an uninterrupted one (apart from ``seconds``).
+
+The manifest records the model (``model``, ``outputs``, ``problem``), the
+sample (``n_base``, ``n_sets``, ``seed``, ``chunk_size``, the sha256 of
+``samples.npy``), the config (``preset``, ``config_hash``, ``config``), package
+versions, the git revision and, per invocation, a ``runs`` entry (executor,
+chunks run and reused, wall time).  ``resume`` refuses a folder whose manifest
+differs in model, outputs, problem, preset, config hash, n_base, seed or chunk
+size, naming the keys with both values; a fresh sweep refuses a folder that
+already has a manifest.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import io
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..cache import _atomic_write
+from ..config import Config
+from .executors import EXECUTORS, InProcessExecutor, make_executor
+from .models import STATUS_NONFINITE, Model, make_model
+from .sampling import check_n_base, check_seed, saltelli_sample
+
+__all__ = ["FORMAT_VERSION", "IDENTITY_KEYS", "chunk_path", "read_results", "run_sweep", "sweep_job"]
+
+#: Sweep folder format (bumped if the layout changes).
+FORMAT_VERSION = 1
+
+#: Manifest keys that must match for ``resume``.
+IDENTITY_KEYS = ("model", "outputs", "problem", "preset", "config_hash", "n_base", "seed", "chunk_size")
+
+_VERSIONED = ("squidflow", "numpy", "scipy", "numba", "SALib", "pandas", "pyarrow", "dask", "distributed")
+
+
+# --------------------------------------------------------------------------- small helpers
+def _check_chunk_size(chunk_size) -> int:
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"--chunk-size / study.chunk_size: bad value {chunk_size!r}; allowed: an integer >= 1")
+    return int(chunk_size)
+
+
+def chunk_path(out_dir: str | Path, k: int) -> Path:
+    """Path of chunk ``k`` of the sweep folder ``out_dir``."""
+    return Path(out_dir) / "chunks" / f"chunk-{k:05d}.parquet"
+
+
+def _sidecar(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    _atomic_write(path, lambda fh: fh.write(data))
+
+
+def _versions() -> dict[str, str | None]:
+    out = {}
+    for dist in _VERSIONED:
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = None
+    out["python"] = platform.python_version()
+    return out
+
+
+def _git_revision() -> dict[str, Any]:
+    """``{"revision": sha or "unknown", "dirty": bool or None}`` of the squidflow source tree."""
+    here = Path(__file__).resolve().parent
+
+    def git(*args: str) -> str | None:
+        try:
+            r = subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return r.stdout.strip() if r.returncode == 0 else None
+
+    # only if this very file is tracked: a venv inside some other repository must not lend its revision
+    if git("ls-files", "--error-unmatch", Path(__file__).name) is None:
+        return {"revision": "unknown", "dirty": None}
+    rev = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"revision": rev or "unknown", "dirty": bool(status) if status is not None else None}
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+@contextmanager
+def _folder_lock(out: Path):
+    """An exclusive lock on DIR/.lock for the duration of a run (released by the OS on any exit, kill -9 too)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    fh = open(out / ".lock", "a+")
+    try:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise ValueError(f"{out}: another squidflow sweep is running in this folder") from None
+        yield
+    finally:
+        fh.close()
+
+
+# --------------------------------------------------------------------------- chunk tables
+def _columns(model: Model) -> list[str]:
+    return ["sample_index", *model.names, *model.outputs, "status", "message", *model.extras, "seconds"]
+
+
+def _chunk_table(model: Model, start: int, rows: np.ndarray, result: dict[str, Any]):
+    """The Arrow table of one finished chunk, checked against the model contract."""
+    import pyarrow as pa
+
+    m = len(rows)
+    missing = [c for c in (*model.outputs, *model.extras, "status", "message", "seconds") if c not in result]
+    if missing:
+        raise RuntimeError(f"{model.name} model: evaluate() returned no {', '.join(missing)}")
+    for c in (*model.outputs, *model.extras, "status", "message", "seconds"):
+        if len(result[c]) != m:
+            raise RuntimeError(f"{model.name} model: column {c!r} has {len(result[c])} values for {m} rows")
+    status = np.asarray(result["status"], dtype=np.int64).copy()
+    message = [str(s) for s in result["message"]]
+    outputs = {c: np.asarray(result[c], dtype=np.float64) for c in model.outputs}
+    # never NaN with status 0: a "successful" non-finite output is flagged, not hidden
+    finite = np.logical_and.reduce([np.isfinite(v) for v in outputs.values()]) if outputs else np.ones(m, bool)
+    for r in np.flatnonzero((status == 0) & ~finite):
+        bad = [c for c, v in outputs.items() if not np.isfinite(v[r])]
+        status[r] = STATUS_NONFINITE
+        message[r] = f"non-finite {', '.join(bad)} although the run reported success"
+    cols: dict[str, Any] = {"sample_index": pa.array(np.arange(start, start + m, dtype=np.int64))}
+    for j, name in enumerate(model.names):
+        cols[name] = pa.array(np.ascontiguousarray(rows[:, j], dtype=np.float64))
+    for c in model.outputs:
+        cols[c] = pa.array(outputs[c])
+    cols["status"] = pa.array(status)
+    cols["message"] = pa.array(message, type=pa.string())
+    for c in model.extras:
+        cols[c] = pa.array(np.asarray(result[c]))
+    cols["seconds"] = pa.array(np.asarray(result["seconds"], dtype=np.float64))
+    return pa.table(cols)
+
+
+def _parquet_bytes(table) -> bytes:
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    return buf.getvalue()
+
+
+def _write_chunk(path: Path, table) -> None:
+    data = _parquet_bytes(table)
+    _write_bytes(path, data)  # the data first ...
+    digest = hashlib.sha256(data).hexdigest()
+    _write_bytes(_sidecar(path), f"{digest}  {path.name}\n".encode())  # ... then the proof it is complete
+
+
+def _read_chunk(path: Path, start: int, stop: int, samples: np.ndarray, columns: list[str],
+                names: tuple[str, ...]):
+    """``(table, None)`` for a valid chunk, ``(None, reason)`` otherwise (``(None, None)``: absent)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    side = _sidecar(path)
+    if not path.exists():
+        return None, ("checksum file without its chunk" if side.exists() else None)
+    if not side.exists():
+        return None, "no checksum file (the run stopped while writing it)"
+    data = path.read_bytes()
+    try:
+        expected = side.read_text().split()[0]
+    except (OSError, UnicodeDecodeError, IndexError):
+        return None, "unreadable checksum file"
+    if hashlib.sha256(data).hexdigest() != expected:
+        return None, "checksum mismatch (the file was changed or damaged)"
+    try:
+        table = pq.read_table(pa.BufferReader(data))
+    except (pa.ArrowException, OSError) as exc:
+        return None, f"not readable as Parquet ({exc})"
+    absent = [c for c in columns if c not in table.column_names]
+    if absent:
+        return None, f"missing columns {', '.join(absent)}"
+    idx = table.column("sample_index").to_numpy()
+    if len(idx) != stop - start or not np.array_equal(idx, np.arange(start, stop)):
+        return None, f"sample_index is not {start} .. {stop - 1}"
+    params = np.column_stack([table.column(n).to_numpy() for n in names])
+    if not np.array_equal(params, samples[start:stop]):
+        return None, "parameter values differ from samples.npy"
+    return table.select(columns), None
+
+
+def read_results(out_dir: str | Path):
+    """``DIR/results.parquet`` as a pandas DataFrame."""
+    import pandas as pd
+
+    return pd.read_parquet(Path(out_dir) / "results.parquet")
+
+
+# --------------------------------------------------------------------------- manifest
+def _identity(model: Model, cfg: Config | None, n_base: int, seed: int, chunk_size: int) -> dict[str, Any]:
+    return {"model": model.name, "outputs": list(model.outputs), "problem": model.problem(),
+            "preset": cfg.preset if cfg is not None else None,
+            "config_hash": cfg.hash() if cfg is not None else None,
+            "n_base": n_base, "seed": seed, "chunk_size": chunk_size}
+
+
+def _short(key: str, value: Any) -> str:
+    if key == "config_hash" and isinstance(value, str):
+        return value[:12]
+    return json.dumps(value)
+
+
+def _config_differences(old: dict | None, new: dict | None) -> list[str]:
+    if not isinstance(old, dict) or not isinstance(new, dict):
+        return []
+    diffs = []
+    for s in sorted(set(old) | set(new)):
+        a, b = old.get(s, {}), new.get(s, {})
+        for k in sorted(set(a) | set(b)):
+            if a.get(k) != b.get(k):
+                diffs.append(f"{s}.{k} = {json.dumps(a.get(k))} in the folder, {json.dumps(b.get(k))} in this run")
+    return diffs
+
+
+def _check_resume(out: Path, manifest: dict, identity: dict, cfg: Config | None) -> None:
+    bad = [f"{k}: {_short(k, manifest.get(k))} in the folder, {_short(k, identity[k])} in this run"
+           for k in IDENTITY_KEYS if manifest.get(k) != identity[k]]
+    if manifest.get("format") != FORMAT_VERSION:
+        bad.insert(0, f"format: {manifest.get('format')!r} in the folder, {FORMAT_VERSION} in this version")
+    if not bad:
+        return
+    diffs = _config_differences(manifest.get("config"), cfg.to_dict() if cfg is not None else None)
+    detail = f" (config keys that differ: {'; '.join(diffs)})" if diffs else ""
+    raise ValueError(f"--resume {out}: the folder was made with other settings: {'; '.join(bad)}{detail}. "
+                     f"Repeat the original command with --resume, or choose another --out")
+
+
+def _read_manifest(out: Path) -> dict:
+    path = out / "manifest.json"
+    if not path.is_file():
+        raise ValueError(f"--resume {out}: no manifest.json there, so nothing to resume; "
+                         f"start the sweep without --resume")
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"--resume {out}: cannot read manifest.json ({exc})") from None
+
+
+def _write_manifest(out: Path, manifest: dict) -> None:
+    _write_bytes(out / "manifest.json", (json.dumps(manifest, indent=1) + "\n").encode())
+
+
+def _save_samples(path: Path, samples: np.ndarray) -> str:
+    buf = io.BytesIO()
+    np.save(buf, samples, allow_pickle=False)
+    data = buf.getvalue()
+    _write_bytes(path, data)
+    return hashlib.sha256(data).hexdigest()
+
+
+def _load_samples(out: Path, manifest: dict) -> np.ndarray:
+    path = out / "samples.npy"
+    want = manifest.get("samples", {}).get("sha256")
+    if not path.is_file():
+        raise ValueError(f"--resume {out}: samples.npy is missing; the folder cannot be resumed")
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != want:
+        raise ValueError(f"--resume {out}: samples.npy does not match the checksum in manifest.json "
+                         f"(damaged or replaced); the folder cannot be resumed")
+    return np.load(io.BytesIO(data), allow_pickle=False)
+
+
+# --------------------------------------------------------------------------- the sweep
+def run_sweep(
+    model: Model,
+    out_dir: str | Path,
+    *,
+    n_base: int,
+    seed: int,
+    chunk_size: int,
+    executor: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    config: Config | None = None,
+    log: Callable[[str], None] | None = None,
+) -> Path:
+    """Run (or resume) a Saltelli sweep of ``model`` into ``out_dir``; returns ``out_dir/results.parquet``.
+
+    Parameters
+    ----------
+    model : a :class:`~squidflow.study.models.Model` (squid or Ishigami)
+    out_dir : the sweep folder (layout in the module docstring)
+    n_base : Saltelli base samples N, a power of 2; the sweep has N (2D + 2) sets
+    seed : non-zero scrambling seed of the Sobol' sequence
+    chunk_size : parameter sets per chunk file
+    executor : ``"local"`` (process pool; in-process with ``workers=1``) or ``"dask"``
+    workers : worker processes (default: the usable cores)
+    scheduler : ``dask`` only: address of a running Dask scheduler
+    resume : continue the sweep in ``out_dir`` (its manifest must match)
+    progress : show a progress bar (sets, rate, ETA) and log lines on stderr
+    config : the resolved config to record (hash, preset, ``config.toml``);
+        default ``model.config`` (None for the Ishigami model)
+    log : callable for one-line messages (default: stderr when ``progress``)
+
+    Raises
+    ------
+    ValueError : bad n_base, seed, chunk_size, executor or workers; ``resume``
+        without a manifest or with a mismatching one; a fresh sweep into a
+        folder that already holds one.
+    ConnectionError : an unreachable Dask scheduler.
+    """
+    from ..progress import bar
+
+    t0 = time.perf_counter()
+    say = log if log is not None else ((lambda msg: print(f"[squidflow] sweep: {msg}", file=sys.stderr, flush=True))
+                                       if progress else (lambda msg: None))
+    n_base, seed, chunk_size = check_n_base(n_base), check_seed(seed), _check_chunk_size(chunk_size)
+    if executor not in EXECUTORS:
+        raise ValueError(f"--executor: unknown executor {executor!r}; allowed: {', '.join(map(repr, EXECUTORS))}")
+    ex = make_executor(executor, workers=workers, scheduler=scheduler, log=say)  # validates; starts nothing yet
+    if scheduler is not None and workers is not None:
+        say(f"--workers {workers} is ignored with --scheduler (the scheduler's workers do the work)")
+    cfg = config if config is not None else model.config
+    out = Path(out_dir)
+    identity = _identity(model, cfg, n_base, seed, chunk_size)
+    columns = _columns(model)
+
+    if resume:
+        manifest = _read_manifest(out)
+        _check_resume(out, manifest, identity, cfg)
+    elif (out / "manifest.json").exists():
+        raise ValueError(f"{out} already holds a sweep (manifest.json); continue it with --resume, "
+                         f"or choose another --out")
+    elif (out / "results.parquet").exists() or any((out / "chunks").glob("chunk-*")):
+        raise ValueError(f"{out} holds sweep results but no manifest.json, so they cannot be checked; "
+                         f"remove them or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    with _folder_lock(out):
+        if resume:
+            samples = _load_samples(out, manifest)
+        else:
+            samples = saltelli_sample(identity["problem"], n_base, seed)
+            digest = _save_samples(out / "samples.npy", samples)
+            if cfg is not None:
+                cfg.write(out)
+            manifest = {
+                "format": FORMAT_VERSION, **identity,
+                "n_sets": len(samples), "n_chunks": math.ceil(len(samples) / chunk_size),
+                "columns": columns,
+                "sampler": "SALib.sample.sobol.sample(problem, n_base, calc_second_order=True, scramble=True, "
+                           "seed=seed)",
+                "samples": {"file": "samples.npy", "shape": list(samples.shape), "sha256": digest},
+                "config": cfg.to_dict() if cfg is not None else None,
+                "versions": _versions(), "git": _git_revision(), "created": _now(), "runs": [],
+            }
+            _write_manifest(out, manifest)  # last: from now on the folder is a sweep
+        n = len(samples)
+        n_chunks = math.ceil(n / chunk_size)
+        say(f"{n} sets ({n_base} base samples x {2 * len(model.names) + 2}), {n_chunks} chunks of up to "
+            f"{chunk_size}; model {model.name!r}; folder {out}")
+
+        # ---- which chunks are done
+        chunk_dir = out / "chunks"
+        chunk_dir.mkdir(exist_ok=True)
+        for tmp in sorted(chunk_dir.glob("*.tmp")):
+            tmp.unlink()
+            say(f"removed {tmp.name} (left by an interrupted write)")
+        todo: list[int] = []
+        for k in range(n_chunks):
+            start, stop = k * chunk_size, min(n, (k + 1) * chunk_size)
+            path = chunk_path(out, k)
+            table, reason = _read_chunk(path, start, stop, samples, columns, model.names)
+            if table is not None:
+                continue
+            if reason is not None:
+                say(f"{path.name}: {reason}; deleted, it will be rerun")
+                path.unlink(missing_ok=True)
+                _sidecar(path).unlink(missing_ok=True)
+            todo.append(k)
+        reused = n_chunks - len(todo)
+        if resume:
+            say(f"resuming: {reused} of {n_chunks} chunks finished and verified (reused), {len(todo)} to run")
+
+        # ---- run the rest
+        run_entry = {"started": _now(), "resume": resume, "executor": executor, "workers": workers,
+                     "scheduler": scheduler, "chunks_reused": reused, "chunks_run": 0, "sets_run": 0}
+        n_failed_new = 0
+        if todo:
+            model.prepare()  # warm the on-disk caches once, before several workers start at once
+            if not isinstance(ex, InProcessExecutor):
+                model.release()
+            spec = model.spec()
+            tasks = [(k, samples[k * chunk_size:min(n, (k + 1) * chunk_size)]) for k in todo]
+            with ex:
+                say(f"running {len(todo)} chunks on {ex.description}")
+                run_entry.update(workers=ex.workers if ex.name == "local" or scheduler is None else None,
+                                 executor_description=ex.description)
+                pbar, _ = bar(sum(len(r) for _, r in tasks), "sweep", "set", progress)
+                with pbar:
+                    for k, result in ex.run(spec, tasks):
+                        start = k * chunk_size
+                        rows = samples[start:min(n, start + chunk_size)]
+                        table = _chunk_table(model, start, rows, result)
+                        _write_chunk(chunk_path(out, k), table)
+                        n_failed_new += int(np.count_nonzero(table.column("status").to_numpy() != 0))
+                        run_entry["chunks_run"] += 1
+                        run_entry["sets_run"] += len(rows)
+                        pbar.update(len(rows))
+                        if n_failed_new:
+                            pbar.set_postfix(failed=n_failed_new, refresh=False)
+
+        # ---- assemble every row, re-verifying each chunk
+        import pyarrow as pa
+
+        tables = []
+        for k in range(n_chunks):
+            start, stop = k * chunk_size, min(n, (k + 1) * chunk_size)
+            table, reason = _read_chunk(chunk_path(out, k), start, stop, samples, columns, model.names)
+            if table is None:
+                raise RuntimeError(f"{chunk_path(out, k)}: {reason or 'missing'} after the run; "
+                                   f"was the folder changed meanwhile? Run again with --resume")
+            tables.append(table)
+        results = pa.concat_tables(tables)
+        results_path = out / "results.parquet"
+        data = _parquet_bytes(results)
+        _write_bytes(results_path, data)
+        status = results.column("status").to_numpy()
+        run_entry.update(finished=_now(), seconds=round(time.perf_counter() - t0, 3),
+                         n_failed=int(np.count_nonzero(status != 0)))
+        manifest["runs"] = [*manifest.get("runs", []), run_entry]
+        manifest["results"] = {"file": "results.parquet", "sha256": hashlib.sha256(data).hexdigest(),
+                               "n_rows": n, "n_failed": run_entry["n_failed"], "completed": run_entry["finished"]}
+        _write_manifest(out, manifest)
+    return results_path
+
+
+# --------------------------------------------------------------------------- the command
+def sweep_job(
+    cfg: Config,
+    out_dir: str | Path,
+    *,
+    model: str = "squid",
+    n_base: int | None = None,
+    seed: int | None = None,
+    chunk_size: int | None = None,
+    executor: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    verbose: bool = True,
+) -> dict[str, Any]:
+    """``squidflow sweep``: run (or resume) the sweep of ``model`` with the settings of ``cfg``.
+
+    ``n_base``, ``seed`` and ``chunk_size`` default to the config's
+    ``study.n_base``, ``study.seed`` and ``study.chunk_size``; given values
+    override them *in the config* so that ``config.toml`` and the manifest
+    record the values actually used.  Returns a summary (``results``,
+    ``n_sets``, ``n_failed``, ``seconds``, ``chunks_run``, ``chunks_reused``, ``sets_run``)
+    and, if ``verbose``, prints it as one line.
+    """
+    given = {"n_base": n_base, "seed": seed, "chunk_size": chunk_size}
+    for key, check in (("n_base", check_n_base), ("seed", check_seed), ("chunk_size", _check_chunk_size)):
+        if given[key] is not None:
+            check(given[key])
+    overrides = {f"study.{k}": v for k, v in given.items() if v is not None}
+    cfg = cfg.with_overrides(overrides) if overrides else cfg
+    the_model = make_model(model, cfg)
+    t0 = time.perf_counter()
+    path = run_sweep(the_model, out_dir, n_base=cfg["study.n_base"], seed=cfg["study.seed"],
+                     chunk_size=cfg["study.chunk_size"], executor=executor, workers=workers, scheduler=scheduler,
+                     resume=resume, progress=verbose, config=cfg)
+    seconds = time.perf_counter() - t0
+    manifest = json.loads((Path(out_dir) / "manifest.json").read_text())
+    run = manifest["runs"][-1]
+    summary = {"results": str(path), "n_sets": manifest["n_sets"], "n_failed": manifest["results"]["n_failed"],
+               "seconds": seconds, "chunks_run": run["chunks_run"], "chunks_reused": run["chunks_reused"],
+               "sets_run": run["sets_run"]}
+    if verbose:
+        rate = f", {run['sets_run'] / seconds:.1f} sets/s" if run["sets_run"] and seconds > 0 else ""
+        print(f"[squidflow] sweep: {summary['n_sets']} sets, {summary['n_failed']} failed, wall time "
+              f"{seconds:.1f} s{rate} ({summary['chunks_run']} chunks run, {summary['chunks_reused']} reused); "
+              f"results in {path}")
+    return summary
