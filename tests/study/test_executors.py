@@ -30,24 +30,6 @@ from squidflow.study.sweep import read_results, run_sweep
 TIMING = ["seconds"]  # the only columns allowed to differ between runs
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _share_compiled_kernels():
-    """Worker processes use this process's numba cache, so they load the kernels instead of
-    recompiling them (the session's isolated SQUIDFLOW_CACHE_DIR would otherwise give them a
-    cold one: about a minute per process)."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SQUIDFLOW_USER_NUMBA_CACHE_DIR", str(Path(os.environ["NUMBA_CACHE_DIR"]).parent))
-    yield
-    mp.undo()
-
-
-@pytest.fixture(scope="module")
-def tiny_squid():
-    """The paper preset made tiny: ρ = 5, 3 bacteria, one breath cycle."""
-    return load_config("paper", overrides={"discretisation.rho": 5.0, "transport.n_bacteria": 3,
-                                           "transport.horizon_cycles": 1.0})
-
-
 @pytest.fixture(scope="module")
 def squid_reference(tiny_squid, tmp_path_factory):
     """The tiny squid sweep in-process (also warms the flow, grid and numba caches for the workers)."""

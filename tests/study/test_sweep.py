@@ -35,21 +35,6 @@ TIMING = ["seconds"]
 TINY = ["--set", "discretisation.rho=5", "--set", "transport.n_bacteria=3", "--set", "transport.horizon_cycles=1"]
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _share_compiled_kernels():
-    """Subprocesses load this process's compiled numba kernels instead of recompiling them."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("SQUIDFLOW_USER_NUMBA_CACHE_DIR", str(Path(os.environ["NUMBA_CACHE_DIR"]).parent))
-    yield
-    mp.undo()
-
-
-@pytest.fixture(scope="module")
-def tiny_squid():
-    return load_config("paper", overrides={"discretisation.rho": 5.0, "transport.n_bacteria": 3,
-                                           "transport.horizon_cycles": 1.0})
-
-
 def ishigami(out, *, n_base=8, seed=3, chunk_size=8, log=None, **kw):
     run_sweep(IshigamiModel(), out, n_base=n_base, seed=seed, chunk_size=chunk_size, progress=False, log=log,
               workers=1, **kw)

@@ -108,7 +108,8 @@ def write_index(out: Path, cfg: Config, summary: dict, flow_info: dict, conv: di
     """``index.md``: each figure (PNG) and the key numbers, with links to the data."""
     sobol = json.loads((out / "sweep" / "sobol.json").read_text())
     t = summary["seconds"]
-    peaks = flow_info.get("peak_speed_um_s", {})
+    peaks = {k: v for k, v in flow_info.get("peak_speed_um_s", {}).items()
+             if k in ("inlet", "appendage_surfaces", "narrow_section")}
     lines = [
         f"# squidflow reproduction: preset `{cfg.preset}`, scale `{summary['scale']}`",
         "",

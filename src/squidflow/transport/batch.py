@@ -20,9 +20,9 @@ from .. import metrics as M
 from ..cavity import breathing
 from ..cavity.flow import CavityFlow
 from ..config import Config
-from ..fields import Evaluator, make_evaluator
+from ..fields import Evaluator
 from . import integrator as I
-from .run import PARAMETERS, check_starts, horizon, sample_times, start_positions
+from .run import PARAMETERS, check_starts, horizon, kernel_setup, sample_times, start_positions
 
 __all__ = ["BatchResult", "simulate_batch", "validate_batch_params"]
 
@@ -96,14 +96,7 @@ def simulate_batch(
     """
     t0 = time.perf_counter()
     P = validate_batch_params(params)
-    tr, met = cfg.section("transport"), cfg.section("metrics")
-    ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
-    kind, f, a, g, i = ev.pack()
-    geom = flow.geometry
-    R = geom.radius
-    contact_r = R + tr["particle_radius"]
-    zone_r = R + met["zone_margin"]
-    centres = np.ascontiguousarray(geom.centres)
+    tr, met, (kind, f, a, g, i), contact_r, zone_r, centres = kernel_setup(cfg, flow, evaluator)
     n_sets, nb_ = len(P), tr["n_bacteria"]
     conv = cfg["breathing.convention"]
     T = np.array([horizon(cfg, om) for om in P[:, 1]])

@@ -150,10 +150,20 @@ def check_starts(flow: CavityFlow, starts: np.ndarray, contact_radius: float) ->
                          f"appendage (distance {d[b]:.2f} µm < R + R_p = {contact_radius:g} µm)")
 
 
-def _check_transport_settings(tr: dict, met: dict) -> None:
+def kernel_setup(cfg: Config, flow: CavityFlow, evaluator=None):
+    """Settings and packed evaluator data shared by :func:`simulate` and the batch API.
+
+    Returns (transport section, metrics section, evaluator pack, contact radius
+    R + R_p, zone radius R + margin, (4, 2) appendage centres).
+    """
+    tr, met = cfg.section("transport"), cfg.section("metrics")
     if tr["x_start_min"] > tr["x_start_max"]:
         raise ValueError(f"transport.x_start_min ({tr['x_start_min']}) must be <= transport.x_start_max "
                          f"({tr['x_start_max']})")
+    ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
+    R = flow.geometry.radius
+    return (tr, met, ev.pack(), R + tr["particle_radius"], R + met["zone_margin"],
+            np.ascontiguousarray(flow.geometry.centres))
 
 
 # ----------------------------------------------------------------------------- simulate
@@ -192,17 +202,9 @@ def simulate(
     """
     t0 = time.perf_counter()
     p = validate_params(cfg, params)
-    tr, met = cfg.section("transport"), cfg.section("metrics")
-    _check_transport_settings(tr, met)
     if flow is None:
         flow = build_flow(cfg)
-    ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
-    kind, f, a, g, i = ev.pack()
-    geom = flow.geometry
-    R = geom.radius
-    contact_r = R + tr["particle_radius"]
-    zone_r = R + met["zone_margin"]
-    centres = np.ascontiguousarray(geom.centres)
+    tr, met, (kind, f, a, g, i), contact_r, zone_r, centres = kernel_setup(cfg, flow, evaluator)
     starts = start_positions(cfg, p["Y0"])
     check_starts(flow, starts, contact_r)
     T = horizon(cfg, p["omega"], cycles)
