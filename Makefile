@@ -15,8 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/squidflow run --preset paper --out $(OUT)/run
-	$(BIN)/squidflow flow --preset paper --out $(OUT)/flow
+	$(BIN)/squidflow reproduce --scale quick --preset paper --out $(OUT)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
