@@ -169,6 +169,8 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "grid_refine1": _f(0.0),
         "grid_refine2": _f(0.0),
         "grid_margin": _f(0.0, 1e5),
+        "grid_far_spacing": _f(0.1, 1000.0),
+        "grid_far_margin": _f(0.0, 1e6),
     },
     "transport": {
         "n_bacteria": _i(1, 100000),

@@ -18,12 +18,16 @@ that the cubic stencil needs).  A point is located by integer arithmetic
 through the two lookup tables and interpolated by tensor-product cubic
 Lagrange interpolation on the 4 × 4 nodes around it (error O(Δ⁴)).
 
-Outside the box the evaluator falls back to the exact direct sum: never a
-wrong value, only a slower one.
+Outside that box a coarse far grid (spacing ``flow.grid_far_spacing`` = 32 µm,
+at least ``flow.grid_margin`` from every Stokeslet, so the field is smooth
+there) covers ``flow.grid_far_margin`` more on every side: bacteria that
+leave the cavity stay cheap to follow.  Beyond it the evaluator falls back to
+the exact direct sum: never a wrong value, only a slower one.
 
 Data packed for the compiled kernel (see :mod:`squidflow.fields.base`):
 ``f`` = direct-sum scalars (eps, blob, rigid unknowns; 8 values) followed by
-x_min, y_min, Δ0, nbx, nby, offset of table 1, offset of table 2;
+x_min, y_min, Δ0, nbx, nby, offset of table 1, offset of table 2, then the
+far grid's x_min, y_min, spacing, nbx, nby and table offset;
 ``a`` = the direct-sum sources and forces (fallback);
 ``g`` = (n_leaves, 11, 11, 4) node values;
 ``i`` = (1, L) int64: table 0 (nby × nbx), then table 1 (n1 × 4 × 4), then
@@ -50,13 +54,14 @@ SPLIT1 = 4  # level-0 block -> SPLIT1 x SPLIT1 level-1 blocks
 SPLIT2 = 2  # level-1 block -> SPLIT2 x SPLIT2 level-2 blocks
 NODES = CELLS + 3  # nodes per leaf side (halo 1 below, 2 above)
 N_DIRECT = 8  # leading entries of f used by the direct fallback
-GRID_FORMAT = 1
+GRID_FORMAT = 2
 
 
 def grid_settings(cfg) -> dict:
     """The grid settings of a config (they key the grid cache)."""
     fl = cfg.section("flow")
-    return {k: fl[k] for k in ("grid_spacing", "grid_refine1", "grid_refine2", "grid_margin")}
+    return {k: fl[k] for k in ("grid_spacing", "grid_refine1", "grid_refine2", "grid_margin",
+                               "grid_far_spacing", "grid_far_margin")}
 
 
 def _block_distance(tree: cKDTree, origins: np.ndarray, size: float) -> np.ndarray:
@@ -120,14 +125,33 @@ def build_layout(points: np.ndarray, settings: dict) -> dict:
     leaves_dx.append(np.full(len(org2), dx0 / (SPLIT1 * SPLIT2)))
     n_leaf += len(org2)
 
-    tables = np.concatenate([table0, table1, table2])[None, :]
-    head = np.array([x_min, y_min, dx0, nbx, nby, len(table0), len(table0) + len(table1)], dtype=float)
+    # the far grid: coarse leaves over a much larger box (used only outside the main box)
+    dxf = settings["grid_far_spacing"]
+    bf = CELLS * dxf
+    far_lo = np.array([x_min, y_min]) - settings["grid_far_margin"]
+    far_hi = np.array([x_min + nbx * b0, y_min + nby * b0]) + settings["grid_far_margin"]
+    fx_min = math.floor(far_lo[0] / bf) * bf
+    fy_min = math.floor(far_lo[1] / bf) * bf
+    fnbx = int(math.ceil((far_hi[0] - fx_min) / bf))
+    fnby = int(math.ceil((far_hi[1] - fy_min) / bf))
+    fj, fi = np.meshgrid(np.arange(fnby), np.arange(fnbx), indexing="ij")
+    orgf = np.c_[fx_min + fi.ravel() * bf, fy_min + fj.ravel() * bf]
+    n_main = n_leaf
+    tablef = n_leaf + np.arange(len(orgf), dtype=np.int64)
+    leaves_org.append(orgf)
+    leaves_dx.append(np.full(len(orgf), dxf))
+
+    tables = np.concatenate([table0, table1, table2, tablef])[None, :]
+    off_far = len(table0) + len(table1) + len(table2)
+    head = np.array([x_min, y_min, dx0, nbx, nby, len(table0), len(table0) + len(table1),
+                     fx_min, fy_min, dxf, fnbx, fnby, off_far], dtype=float)
     return {
         "head": head,
         "tables": np.ascontiguousarray(tables),
         "leaf_origin": np.concatenate(leaves_org),
         "leaf_dx": np.concatenate(leaves_dx),
-        "counts": np.array([len(idx0), len(idx1), len(org2)]),
+        "n_main_leaves": n_main,
+        "counts": np.array([len(idx0), len(idx1), len(org2), len(orgf)]),
     }
 
 
@@ -162,7 +186,23 @@ def grid_basis(x, y, f, a, g, i):
     u = (x - x_min) / bsize
     v = (y - y_min) / bsize
     if not (u >= 0.0 and v >= 0.0 and u < nbx and v < nby):
-        return direct_basis(x, y, f, a)
+        # the far grid, else the exact sum
+        fx_min = f[N_DIRECT + 7]
+        fy_min = f[N_DIRECT + 8]
+        dx = f[N_DIRECT + 9]
+        fnbx = int(f[N_DIRECT + 10])
+        fnby = int(f[N_DIRECT + 11])
+        bsize = CELLS * dx
+        u = (x - fx_min) / bsize
+        v = (y - fy_min) / bsize
+        if not (u >= 0.0 and v >= 0.0 and u < fnbx and v < fnby):
+            return direct_basis(x, y, f, a)
+        bi = int(u)
+        bj = int(v)
+        ox = fx_min + bi * bsize
+        oy = fy_min + bj * bsize
+        entry = i[0, int(f[N_DIRECT + 12]) + bj * fnbx + bi]
+        return _interpolate(x, y, ox, oy, dx, entry, g)
     bi = int(u)
     bj = int(v)
     ox = x_min + bi * bsize
@@ -184,6 +224,12 @@ def grid_basis(x, y, f, a, g, i):
             ox += si * bsize
             oy += sj * bsize
             entry = i[0, off2 + (-entry - 1) * SPLIT2 * SPLIT2 + sj * SPLIT2 + si]
+    return _interpolate(x, y, ox, oy, dx, entry, g)
+
+
+@nb.njit(inline="always", cache=True)
+def _interpolate(x, y, ox, oy, dx, entry, g):
+    """Tensor-product cubic Lagrange interpolation in leaf ``entry`` (origin ox, oy; spacing dx)."""
     px = (x - ox) / dx
     py = (y - oy) / dx
     ci = min(int(px), CELLS - 1)
@@ -262,13 +308,31 @@ class GridEvaluator(Evaluator):
     def _precompute(self, progress) -> dict:
         layout = build_layout(self.flow.geometry.points, self.settings)
         nodes = leaf_nodes(layout["leaf_origin"], layout["leaf_dx"]).reshape(-1, 2)
+        n_main = layout["n_main_leaves"] * NODES * NODES
+        head = layout["head"]
+        # neighbouring leaves share their halo nodes: evaluate each distinct node once,
+        # keyed on the finest lattice of its group (main grid, far grid)
+        groups = []
+        for sl, origin, step in ((slice(0, n_main), head[:2], head[2] / (SPLIT1 * SPLIT2)),
+                                 (slice(n_main, len(nodes)), head[7:9], head[9])):
+            keys = np.rint((nodes[sl] - origin) / step).astype(np.int64)
+            uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+            groups.append((sl, origin + uniq * step, inverse.ravel()))
+        total = sum(len(u) for _, u, _ in groups)
         values = np.empty((len(nodes), 4))
-        chunk = 1 << 16
-        for lo in range(0, len(nodes), chunk):
-            hi = min(len(nodes), lo + chunk)
-            v_c, v_b = self.direct.basis(nodes[lo:hi])
-            values[lo:hi, :2] = v_c
-            values[lo:hi, 2:] = v_b
+        done = 0
+        chunk = 1 << 15
+        for sl, upts, inverse in groups:
+            uvals = np.empty((len(upts), 4))
+            for lo in range(0, len(upts), chunk):
+                hi = min(len(upts), lo + chunk)
+                v_c, v_b = self.direct.basis(upts[lo:hi])
+                uvals[lo:hi, :2] = v_c
+                uvals[lo:hi, 2:] = v_b
+                done += hi - lo
+                if progress is not None:
+                    progress(done, total)
+            values[sl] = uvals[inverse]
         return {
             "values": values.reshape(-1, NODES, NODES, 4),
             "tables": layout["tables"],

@@ -69,12 +69,12 @@ def validate_batch_params(params) -> np.ndarray:
 
 @nb.njit(parallel=True, cache=True)
 def _coupled_sets(starts, params4, centres, contact_r, k, zone_r, rtol, atol, max_steps,
-                  kind, f, a, g, i, sample_t, pos, ev, res_f, res_i, bad):
+                  kind, f, a, g, i, sample_t, pos, ev, res_f, res_i, bad, track):
     """One coupled system per set, sets in parallel; starts (s, n, 2), params4 (s, 4) U_B, U_C, w, T."""
     for q in nb.prange(starts.shape[0]):
         r = I.integrate_coupled(starts[q], params4[q, 0], params4[q, 1], params4[q, 2], params4[q, 3],
                                 centres, contact_r, k, zone_r, rtol, atol, max_steps, kind, f, a, g, i,
-                                sample_t, pos[q], ev[q], res_f[q], res_i[q])
+                                sample_t, pos[q], ev[q], res_f[q], res_i[q], track)
         bad[q] = r[3]
 
 
@@ -120,13 +120,13 @@ def simulate_batch(
         pos = np.zeros((n_sets, nb_, len(sample_t), 2))
         bad = np.full(n_sets, -1, dtype=np.int64)
         _coupled_sets(starts, params4, centres, contact_r, tr["contact_k"], zone_r, tr["rtol"], tr["atol"],
-                      tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_buf, res_f, res_i, bad)
+                      tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_buf, res_f, res_i, bad, not sampled)
     else:
         task_params = np.repeat(params4, nb_, axis=0)
         pos = np.zeros((n_sets * nb_, 0, 2))
         I.integrate_tasks(starts.reshape(-1, 2), task_params, centres, contact_r, tr["contact_k"], zone_r,
                           tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, False, pos,
-                          ev_buf.reshape(n_sets * nb_, 0), res_f.reshape(-1, 3), res_i.reshape(-1, 6))
+                          ev_buf.reshape(n_sets * nb_, 0), res_f.reshape(-1, 3), res_i.reshape(-1, 6), not sampled)
 
     dt = met["sample_interval"]
     if sampled and tr["integration"] == "coupled":

@@ -209,7 +209,7 @@ def zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total, longest, n_ev, ev_out, 
 # ----------------------------------------------------------------------------- one task
 @nb.njit(cache=True)
 def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, atol, max_steps,
-                  kind, f, a, g, i, sample_t, store, pos_out, ev_out):
+                  kind, f, a, g, i, sample_t, store, pos_out, ev_out, track=True):
     """Integrate one bacterium over [0, T] with per-bacterium step control.
 
     Parameters
@@ -217,6 +217,8 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
     sample_t : (m,) increasing times in [0, T] at which the position is sampled
         (for sampled metrics, and stored in ``pos_out`` (m, 2) when ``store``)
     ev_out : (n_ev,) buffer for zone entry/exit times (alternating, entry first)
+    track : find zone crossings on the dense output (continuous metrics); False
+        skips it when only sampled metrics are wanted (then total and longest are 0)
 
     Returns
     -------
@@ -316,8 +318,9 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
         # ---- accepted step [t, t + h]
         t_new = T if last else t + h
         dense_coefficients(K, h, Q)
-        gz, t_entry, total, longest, n_ev = zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total,
-                                                      longest, n_ev, ev_out, centres, zone_r)
+        if track:
+            gz, t_entry, total, longest, n_ev = zone_step(x, y, xn, yn, Q, t, h, gz, t_entry, total,
+                                                          longest, n_ev, ev_out, centres, zone_r)
         # samples inside (t, t_new] (and t = 0 on the first step); the last step also takes
         # samples that exceed T only by rounding (e.g. 300 × 0.1 s > 30 s by one ulp)
         t_lim = t_new + HORIZON_SLACK * max(1.0, T) if last else t_new
@@ -346,7 +349,7 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
         K[0, 1] = K[6, 1]
         fac = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** -0.2)
         h *= fac
-    if gz <= 0.0:  # a stay still running at the end counts up to it
+    if track and gz <= 0.0:  # a stay still running at the end counts up to it
         dur = t - t_entry
         total += dur
         if dur > longest:
@@ -357,7 +360,7 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
 # ----------------------------------------------------------------------------- batches
 @nb.njit(parallel=True, cache=True)
 def integrate_tasks(starts, params, centres, contact_r, k, zone_r, rtol, atol, max_steps,
-                    kind, f, a, g, i, sample_t, store, pos_out, ev_out, res_f, res_i):
+                    kind, f, a, g, i, sample_t, store, pos_out, ev_out, res_f, res_i, track=True):
     """Integrate independent tasks in parallel.
 
     Parameters
@@ -373,7 +376,7 @@ def integrate_tasks(starts, params, centres, contact_r, k, zone_r, rtol, atol, m
     for q in nb.prange(starts.shape[0]):
         r = integrate_one(starts[q, 0], starts[q, 1], params[q, 3], params[q, 0], params[q, 1],
                           params[q, 2], centres, contact_r, k, zone_r, rtol, atol, max_steps,
-                          kind, f, a, g, i, sample_t, store, pos_out[q], ev_out[q])
+                          kind, f, a, g, i, sample_t, store, pos_out[q], ev_out[q], track)
         res_f[q, 0] = r[0]
         res_f[q, 1] = r[1]
         res_f[q, 2] = r[8]
@@ -395,7 +398,7 @@ def _rhs_all(t, X, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i, out):
 
 @nb.njit(cache=True)
 def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rtol, atol, max_steps,
-                      kind, f, a, g, i, sample_t, pos_out, ev_out, res_f, res_i):
+                      kind, f, a, g, i, sample_t, pos_out, ev_out, res_f, res_i, track=True):
     """All bacteria as one coupled system, MATLAB ``ode45`` style (MODEL.md §10).
 
     Error: err = h ‖(Σ E_j K_j) / max(|y|, |y_new|, atol/rtol)‖_∞, accepted when
@@ -525,9 +528,10 @@ def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rto
             for q in range(js, js_end):
                 th = min(1.0, max(0.0, (sample_t[q] - t) / h))
                 pos_out[b, q, 0], pos_out[b, q, 1] = dense_eval(X[b, 0], X[b, 1], Qb, th)
-            gz[b], t_entry[b], total[b], longest[b], n_ev[b] = zone_step(
-                X[b, 0], X[b, 1], Xn[b, 0], Xn[b, 1], Qb, t, h, gz[b], t_entry[b], total[b],
-                longest[b], n_ev[b], ev_out[b], centres, zone_r)
+            if track:
+                gz[b], t_entry[b], total[b], longest[b], n_ev[b] = zone_step(
+                    X[b, 0], X[b, 1], Xn[b, 0], Xn[b, 1], Qb, t, h, gz[b], t_entry[b], total[b],
+                    longest[b], n_ev[b], ev_out[b], centres, zone_r)
         js = js_end
         t = t_new
         for b in range(n):
@@ -541,7 +545,7 @@ def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rto
             else:
                 absh = 5.0 * absh
     for b in range(n):
-        if gz[b] <= 0.0:  # a stay still running at the end counts up to it
+        if track and gz[b] <= 0.0:  # a stay still running at the end counts up to it
             dur = t - t_entry[b]
             total[b] += dur
             if dur > longest[b]:

@@ -228,10 +228,12 @@ def simulate(
 
     t1 = time.perf_counter()
     bad = -1
+    track = met["method"] == "continuous"  # zone crossings are only needed for continuous metrics
     if tr["integration"] == "coupled":
         _, _, _, bad = I.integrate_coupled(
             starts, p["U_B"], p["U_C"], w, T, centres, contact_r, tr["contact_k"], zone_r,
-            tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_out, res_f, res_i)
+            tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_out, res_f, res_i,
+            track)
     else:
         params_arr = np.tile([p["U_B"], p["U_C"], w, T], (n, 1))
         # groups of bacteria for the progress display; results do not depend on the split
@@ -240,7 +242,7 @@ def simulate(
             sl = slice(lo, min(n, lo + step))
             I.integrate_tasks(starts[sl], params_arr[sl], centres, contact_r, tr["contact_k"], zone_r,
                               tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, True,
-                              pos[sl], ev_out[sl], res_f[sl], res_i[sl])
+                              pos[sl], ev_out[sl], res_f[sl], res_i[sl], track)
             if progress is not None:
                 progress(sl.stop, n)
     _raise_on_failure(starts, res_f, res_i, bad)
