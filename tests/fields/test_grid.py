@@ -56,13 +56,27 @@ def test_direct_evaluator_is_the_reference_path(flow10, cfg10, rng):
     assert np.abs(b - ref_b).max() < 1e-12 * scale
 
 
-def test_outside_the_grid_falls_back_to_the_exact_sum(flow10, cfg10, grid10):
+def test_outside_the_grids_falls_back_to_the_exact_sum(flow10, cfg10, grid10):
     de = make_evaluator("direct", flow10, cfg10)
-    far = np.array([[0.0, 1e5], [-3e4, -2e4], [5e3, 700.0]])
-    gc, gb = grid10.basis(far)
-    dc, db = de.basis(far)
+    beyond = np.array([[0.0, 1e5], [-3e4, -2e4], [2e4, 700.0]])  # outside the far grid too
+    gc, gb = grid10.basis(beyond)
+    dc, db = de.basis(beyond)
     np.testing.assert_array_equal(gc, dc)
     np.testing.assert_array_equal(gb, db)
+
+
+def test_far_grid_is_accurate_outside_the_cavity(flow10, cfg10, grid10, rng):
+    """Between the refined box and 6 mm beyond it the coarse far grid is used."""
+    de = make_evaluator("direct", flow10, cfg10)
+    pts = np.c_[rng.uniform(-5000, 5000, 2000), rng.uniform(1800, 6000, 2000)]
+    gc, gb = grid10.basis(pts)
+    dc, db = de.basis(pts)
+    ref = checks.cavity_points(flow10.geometry, 2000, 2.0, rng)
+    vmax_c = np.linalg.norm(de.basis(ref)[0], axis=1).max()
+    vmax_b = np.linalg.norm(de.basis(ref)[1], axis=1).max()
+    assert np.linalg.norm(gc - dc, axis=1).max() <= 1e-5 * vmax_c
+    assert np.linalg.norm(gb - db, axis=1).max() <= 1e-5 * vmax_b
+    assert not np.array_equal(gc, dc)  # the far grid, not the fallback, answered
 
 
 def test_grid_cache_hit_corruption_and_key(tmp_path, cfg10, flow10):
