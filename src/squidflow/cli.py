@@ -22,6 +22,7 @@ COMMANDS = {
     "sweep": "the Saltelli sweep for the sensitivity study (MODEL.md §6): chunked, resumable, results.parquet",
     "analyze": "Sobol' indices S1, S2, ST with intervals and the Fig 7 subsets of a sweep folder (MODEL.md §6)",
     "figures": "rebuild Figs 6, 7 and the supplementary study figures of a sweep folder from saved results",
+    "ablation": "every difference between the presets, one switch at a time: ablation.csv, bar figure (MODEL.md §10)",
     "reproduce": "everything: flow, nominal run, convergence, sweep, analysis and every figure, with an index page",
 }
 
@@ -95,6 +96,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default="local", choices=("local", "dask"), help="sweep executor")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask: address of a running scheduler")
     p.add_argument("--workers", type=int, metavar="K", help="sweep worker processes")
+    p = sub.add_parser("ablation", help=COMMANDS["ablation"], description=COMMANDS["ablation"] + ": the nominal "
+                       "run of paper + each switch and of published-code − each switch, and the change from the base")
+    p.add_argument("--out", metavar="DIR", default="results/ablation", help="output folder (default: results/ablation)")
+    p.add_argument("--n-base", type=int, metavar="N",
+                   help="also a Saltelli study of N (2D + 2) sets per variant with S1 and ST (N a power of 2)")
+    p.add_argument("--evaluator", choices=("grid", "direct"),
+                   help="velocity evaluator of every run (default: the presets' flow.evaluator)")
+    p.add_argument("--workers", type=int, default=1, metavar="K",
+                   help="worker processes of the studies (default 1: in-process, parallel over numba threads)")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                   help="override a key on both presets, e.g. --set transport.n_bacteria=10 (keys of a switch "
+                        "are refused; repeatable)")
     return parser
 
 
@@ -106,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command in ("analyze", "figures"):
         return _sweep_folder_command(args)
+    if args.command == "ablation":
+        return _ablation_command(args)
     try:
         cfg = load_config(args.preset, args.config, args.overrides)
         out = Path(args.out)
@@ -150,6 +165,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except (ConfigError, ValueError, TransportError) as exc:
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _ablation_command(args) -> int:
+    from .config import parse_override
+    from .jobs.ablation import ablation_job
+
+    try:
+        ablation_job(Path(args.out), n_base=args.n_base, evaluator=args.evaluator, workers=args.workers,
+                     base_overrides=dict(parse_override(s) for s in args.overrides))
+    except (ValueError, TransportError) as exc:  # ConfigError is a ValueError
+        print(f"squidflow ablation: error: {exc}", file=sys.stderr)
         return 2
     return 0
 
