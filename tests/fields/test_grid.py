@@ -79,10 +79,12 @@ def test_far_grid_is_accurate_outside_the_cavity(flow10, cfg10, grid10, rng):
     assert not np.array_equal(gc, dc)  # the far grid, not the fallback, answered
 
 
-def test_grid_cache_hit_corruption_and_key(tmp_path, cfg10, flow10):
-    a = GridEvaluator(flow10, cfg10, cache_dir=tmp_path)
+def test_grid_cache_hit_corruption_and_key(tmp_path):
+    cfg5 = load_config("paper", overrides={"discretisation.rho": 5.0, "flow.grid_far_margin": 500.0})
+    flow5 = build_flow(cfg5)
+    a = GridEvaluator(flow5, cfg5, cache_dir=tmp_path)
     assert a.cache_status.startswith("miss")
-    b = GridEvaluator(flow10, cfg10, cache_dir=tmp_path)
+    b = GridEvaluator(flow5, cfg5, cache_dir=tmp_path)
     assert b.cache_status == "hit"
     np.testing.assert_array_equal(a.values, b.values)
     entry = next(tmp_path.glob("grid-*"))
@@ -90,10 +92,10 @@ def test_grid_cache_hit_corruption_and_key(tmp_path, cfg10, flow10):
     raw = bytearray(f.read_bytes())
     raw[len(raw) // 3] ^= 0x5A
     f.write_bytes(bytes(raw))
-    c = GridEvaluator(flow10, cfg10, cache_dir=tmp_path)
+    c = GridEvaluator(flow5, cfg5, cache_dir=tmp_path)
     assert c.cache_status.startswith("corrupted")
     np.testing.assert_array_equal(a.values, c.values)
-    d = GridEvaluator(flow10, cfg10.with_overrides({"flow.grid_refine2": 3.0}), cache_dir=tmp_path)
+    d = GridEvaluator(flow5, cfg5.with_overrides({"flow.grid_refine2": 3.0}), cache_dir=tmp_path)
     assert d.cache_status.startswith("miss")
     assert len(list(tmp_path.glob("grid-*"))) == 2
 
