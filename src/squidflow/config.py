@@ -254,7 +254,8 @@ class Config(Mapping[str, Any]):
         """A copy of one section as a plain dict."""
         if name not in self._data:
             raise ConfigError(f"unknown config section {name!r}; allowed: {', '.join(SCHEMA)}")
-        return copy.deepcopy(self._data[name])
+        # values are scalars, strings or flat lists of numbers: copying the lists suffices
+        return {k: list(v) if isinstance(v, list) else v for k, v in self._data[name].items()}
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         return copy.deepcopy(self._data)

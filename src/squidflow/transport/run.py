@@ -28,7 +28,7 @@ __all__ = ["PARAMETERS", "TransportError", "TransportResult", "horizon", "simula
 #: The four swept parameters (MODEL.md §6).
 PARAMETERS = ("U_B", "omega", "U_C", "Y0")
 
-EVENT_CAPACITY = 4096  # zone events kept per bacterium for the raster
+EVENT_CAPACITY = 1024  # zone events kept per bacterium for the raster (the metrics never need them)
 
 
 class TransportError(RuntimeError):
