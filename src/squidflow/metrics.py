@@ -79,13 +79,8 @@ def aggregate(total: np.ndarray, longest: np.ndarray) -> tuple[float, float]:
 def raster_from_events(events_list, times: np.ndarray, horizon: float) -> np.ndarray:
     """(n_bacteria, len(times)) proximity raster: in the zone at each time or not."""
     times = np.asarray(times, dtype=float)
-    n, m = len(events_list), len(times)
-    # +1 at the first time ≥ entry, −1 after the last time ≤ exit; a cumulative sum gives the raster
-    marks = np.zeros((n, m + 1), dtype=np.int64)
+    out = np.zeros((len(events_list), len(times)), dtype=bool)
     for b, ev in enumerate(events_list):
-        if len(ev) == 0:
-            continue
-        iv = events_to_intervals(ev, horizon)
-        np.add.at(marks[b], np.searchsorted(times, iv[:, 0], side="left"), 1)
-        np.add.at(marks[b], np.searchsorted(times, iv[:, 1], side="right"), -1)
-    return np.cumsum(marks, axis=1)[:, :m] > 0
+        for t0, t1 in events_to_intervals(ev, horizon):
+            out[b] |= (times >= t0) & (times <= t1)
+    return out

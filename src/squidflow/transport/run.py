@@ -62,7 +62,6 @@ class TransportResult:
     tau_max_s: float
     times: np.ndarray
     positions: np.ndarray
-    raster: np.ndarray
     events: list
     n_steps: np.ndarray
     method: str
@@ -70,6 +69,17 @@ class TransportResult:
     centres: np.ndarray
     steady: bool = False
     timing: dict = field(default_factory=dict)
+    _raster: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def raster(self) -> np.ndarray:
+        """(n, m) bool: in the zone at each output time (built on first use, MODEL.md §5)."""
+        if self._raster is None:
+            if self.method == "continuous":
+                self._raster = M.raster_from_events(self.events, self.times, self.horizon_s)
+            else:
+                self._raster = M.in_zone(self.positions, self.centres, self.zone_radius)
+        return self._raster
 
     def metrics_dict(self) -> dict:
         """The metrics as plain JSON-ready values."""
@@ -258,18 +268,16 @@ def simulate(
     events = [ev_out[b, : n_ev[b]].copy() for b in range(n)]
     if met["method"] == "continuous":
         total, longest = res_f[:, 0].copy(), res_f[:, 1].copy()
-        raster = M.raster_from_events(events, out_t, T)
     else:
         flags = M.in_zone(samples, centres, zone_r)
         total, longest = M.sampled_metrics(flags, met["sample_interval"], met["streak_bug"])
-        raster = M.in_zone(positions, centres, zone_r)
     tau_tot, tau_max = M.aggregate(total, longest)
     simulate_s = time.perf_counter() - t1
     if not (np.isfinite(tau_tot) and np.isfinite(tau_max)):  # pragma: no cover - guarded above
         raise TransportError("a metric is not finite")
     return TransportResult(
         params=p, horizon_s=T, starts=starts, total_s=total, longest_s=longest,
-        tau_tot_s=tau_tot, tau_max_s=tau_max, times=out_t, positions=positions, raster=raster,
+        tau_tot_s=tau_tot, tau_max_s=tau_max, times=out_t, positions=positions,
         events=events, n_steps=res_i[:, 3].copy(), method=met["method"], zone_radius=zone_r,
         centres=centres, steady=steady, timing={"setup_s": setup_s, "simulate_s": simulate_s},
     )
