@@ -20,11 +20,14 @@ def check_job(cfg: Config, out_dir: Path, which: str, *, n_points: int = 10_000,
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg.write(out_dir)
     flow = build_flow(cfg)
-    grid = build_evaluator(cfg.with_overrides({"flow.evaluator": "grid"}), flow, verbose)
+    # each evaluator is built (or loaded from its cache) once and shared by the checks
+    own = build_evaluator(cfg, flow, verbose)
     runs = []
     if which in ("tolerance", "all"):
-        runs.append(("tolerance", lambda: checks.tolerance_check(cfg, flow=flow)))
+        runs.append(("tolerance", lambda: checks.tolerance_check(cfg, flow=flow, evaluator=own)))
     if which in ("evaluator", "all"):
+        grid = own if own.name == "grid" else build_evaluator(
+            cfg.with_overrides({"flow.evaluator": "grid"}), flow, verbose)
         runs += [
             ("evaluator_points", lambda: checks.evaluator_point_check(cfg, flow=flow, grid=grid,
                                                                       n_points=n_points)),
