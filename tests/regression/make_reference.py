@@ -3,8 +3,8 @@
 Run once, by hand, when a change of the results is intended (and say why in the
 commit)::
 
-    python tests/regression/make_reference.py          # writes data/nominal.json
-    python tests/regression/make_reference.py --check  # compares instead of writing
+    python tests/regression/make_reference.py          # writes data/nominal.json (clean tree only)
+    python tests/regression/make_reference.py --check  # compares instead; exit 1 on drift
 
 Each case is a tiny run of :func:`squidflow.simulate` (low density, five
 bacteria, a short horizon) for one preset, with the exact (direct-sum) velocity
@@ -42,6 +42,10 @@ CASES: dict[str, dict] = {
 #: compared quantities: metrics (s) and the final positions (µm)
 METRIC_KEYS = ("tau_tot_s", "tau_max_s", "total_s", "longest_s")
 
+#: tolerances of the comparison (justified in test_nominal_regression.py)
+METRIC_RTOL, METRIC_ATOL = 1e-9, 1e-12  # s
+POSITION_ATOL = 1e-7  # µm
+
 
 def run_case(case: dict, flow=None) -> dict:
     """The stored summary of one case: metrics, final positions, and (for information) step counts."""
@@ -70,32 +74,63 @@ def _provenance() -> dict:
     from squidflow._numba_cache import source_hash
 
     root = Path(__file__).resolve().parents[2]
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], cwd=root, capture_output=True,
-                                    text=True, check=True).stdout.strip())
+        head, src, tree = git("rev-parse", "HEAD"), git("status", "--porcelain", "src"), git("status", "--porcelain")
     except (OSError, subprocess.CalledProcessError):
-        head, dirty = "unknown", True
-    return {"squidflow_version": squidflow.__version__, "git_head": head, "src_modified": dirty,
-            "source_hash": source_hash(), "numpy": np.__version__}
+        head, src, tree = "unknown", "unknown", "unknown"
+    return {"squidflow_version": squidflow.__version__, "git_head": head, "src_modified": src != "",
+            "tree_clean": tree == "", "source_hash": source_hash(), "numpy": np.__version__}
+
+
+def compare(results: dict, stored: dict) -> list[str]:
+    """Every difference between computed and stored cases beyond the tolerances (empty: no drift)."""
+    problems = []
+    if set(results) != set(stored):
+        problems.append(f"cases differ: computed {sorted(results)}, stored {sorted(stored)}")
+    for name in sorted(set(results) & set(stored)):
+        got, ref = results[name], stored[name]
+        for key in ("preset", "overrides", "params"):
+            if got[key] != ref[key]:
+                problems.append(f"{name}: {key} is {got[key]!r}, stored {ref[key]!r}")
+        got, ref = got["result"], ref["result"]
+        if got["method"] != ref["method"]:
+            problems.append(f"{name}: method is {got['method']!r}, stored {ref['method']!r}")
+        for key in ("horizon_s", "final_time_s"):
+            if not np.isclose(got[key], ref[key], rtol=1e-15, atol=0.0):
+                problems.append(f"{name}: {key} is {got[key]!r}, stored {ref[key]!r}")
+        for key in METRIC_KEYS:
+            a, b = np.atleast_1d(got[key]).astype(float), np.atleast_1d(ref[key]).astype(float)
+            if a.shape != b.shape or not np.allclose(a, b, rtol=METRIC_RTOL, atol=METRIC_ATOL):
+                problems.append(f"{name}: {key} is {np.round(a, 12).tolist()}, stored {np.round(b, 12).tolist()}")
+        a, b = np.asarray(got["final_positions_um"]), np.asarray(ref["final_positions_um"])
+        if a.shape != b.shape or not np.allclose(a, b, rtol=0, atol=POSITION_ATOL):
+            worst = float(np.max(np.abs(a - b))) if a.shape == b.shape else float("inf")
+            problems.append(f"{name}: final positions differ by up to {worst:.3g} µm (allowed {POSITION_ATOL:g})")
+    return problems
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="compare with the stored file instead of writing it")
+    ap.add_argument("--check", action="store_true",
+                    help="compare with the stored file instead of writing it; exit 1 on any drift")
+    ap.add_argument("--allow-dirty", action="store_true",
+                    help="write even if the git tree has uncommitted changes (not for the committed file)")
     args = ap.parse_args(argv)
+    if not args.check and not args.allow_dirty and not _provenance()["tree_clean"]:
+        print("make_reference: error: the git tree has uncommitted changes; commit first so that the "
+              "provenance names the code that wrote the file (or pass --allow-dirty)", file=sys.stderr)
+        return 2
     results = {name: {**case, "result": run_case(case)} for name, case in CASES.items()}
     if args.check:
-        stored = json.loads(DATA.read_text())["cases"]
-        worst = 0.0
-        for name, case in results.items():
-            for key in METRIC_KEYS:
-                a, b = np.asarray(case["result"][key]), np.asarray(stored[name]["result"][key])
-                worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300), initial=0.0,
-                                                where=np.abs(b) > 0)))
-        print(f"largest relative metric difference: {worst:.3g}")
-        return 0
+        problems = compare(results, json.loads(DATA.read_text())["cases"])
+        for line in problems:
+            print(f"drift: {line}")
+        print(f"{len(problems)} difference(s) from {DATA.name}" if problems else f"no drift from {DATA.name}")
+        return 1 if problems else 0
     doc = {
         "description": "tiny nominal runs (tests/regression/make_reference.py); compared by "
                        "tests/regression/test_nominal_regression.py",

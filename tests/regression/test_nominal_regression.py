@@ -33,12 +33,10 @@ import pytest
 from squidflow.cavity import build_flow
 from squidflow.config import load_config
 
-from .make_reference import CASES, METRIC_KEYS, run_case
+from . import make_reference as MR
+from .make_reference import CASES, METRIC_KEYS, METRIC_RTOL, METRIC_ATOL, POSITION_ATOL, run_case
 
 STORED = json.loads((Path(__file__).with_name("data") / "nominal.json").read_text())
-
-METRIC_RTOL, METRIC_ATOL = 1e-9, 1e-12  # s
-POSITION_ATOL = 1e-7  # µm
 
 
 def test_stored_cases_are_the_defined_cases():
@@ -59,6 +57,60 @@ def test_nominal_regression(name):
     for key in METRIC_KEYS:
         np.testing.assert_allclose(got[key], ref[key], rtol=METRIC_RTOL, atol=METRIC_ATOL, err_msg=key)
     np.testing.assert_allclose(got["final_positions_um"], ref["final_positions_um"], rtol=0, atol=POSITION_ATOL)
+    # the same comparison as `make_reference.py --check`
+    assert MR.compare({name: {**case, "result": got}}, {name: STORED["cases"][name]}) == []
+
+
+def test_stored_reference_written_from_a_clean_commit():
+    """The stored file names the commit that wrote it, and that commit's tree had no local changes."""
+    prov = STORED["provenance"]
+    assert prov["tree_clean"] is True and prov["src_modified"] is False
+    assert len(prov["git_head"]) == 40 and int(prov["git_head"], 16) >= 0
+
+
+def _stored_results():
+    return {name: {**case, "result": STORED["cases"][name]["result"]} for name, case in CASES.items()}
+
+
+@pytest.mark.parametrize("tamper, what", [
+    (lambda c: c["paper"]["result"].__setitem__("tau_tot_s", c["paper"]["result"]["tau_tot_s"] * (1 + 1e-8)),
+     "paper: tau_tot_s"),
+    (lambda c: c["published-code"]["result"]["longest_s"].__setitem__(0, 0.1), "published-code: longest_s"),
+    (lambda c: c["paper"]["result"]["final_positions_um"][2].__setitem__(1, 331.0), "final positions differ"),
+    (lambda c: c["paper"]["result"].__setitem__("method", "sampled"), "paper: method"),
+    (lambda c: c.pop("published-code"), "cases differ"),
+])
+def test_compare_reports_drift(tamper, what):
+    stored = json.loads(json.dumps(STORED["cases"]))
+    assert MR.compare(_stored_results(), stored) == []
+    tamper(stored)
+    problems = MR.compare(_stored_results(), stored)
+    assert problems and any(what in p for p in problems), problems
+
+
+def test_check_exit_code(tmp_path, monkeypatch, capsys):
+    """``make_reference.py --check`` exits 0 without drift and 1 with it (the runs are replaced by
+    the stored results here; the real runs are compared by test_nominal_regression)."""
+    monkeypatch.setattr(MR, "run_case", lambda case, flow=None: next(
+        STORED["cases"][n]["result"] for n, c in CASES.items() if c is case))
+    good = tmp_path / "nominal.json"
+    good.write_text(json.dumps(STORED))
+    monkeypatch.setattr(MR, "DATA", good)
+    assert MR.main(["--check"]) == 0
+    assert "no drift" in capsys.readouterr().out
+    bad = json.loads(json.dumps(STORED))
+    bad["cases"]["paper"]["result"]["total_s"][3] += 1e-6
+    good.write_text(json.dumps(bad))
+    assert MR.main(["--check"]) == 1
+    out = capsys.readouterr().out
+    assert "drift: paper: total_s" in out and "1 difference(s)" in out
+
+
+def test_write_refuses_a_dirty_tree(monkeypatch, capsys):
+    monkeypatch.setattr(MR, "_provenance", lambda: {"tree_clean": False})
+    monkeypatch.setattr(MR, "run_case", lambda case, flow=None: pytest.fail("must not run"))
+    assert MR.main([]) == 2
+    assert "uncommitted changes" in capsys.readouterr().err
 
 
 def test_stored_results_are_meaningful():
