@@ -80,7 +80,8 @@ def test_published_code_readme_numbers_grid(flows):
     # the check reports the change relative to the tightened value (10.3 %); relative to the default
     # value, as README and docs/transport.md state it, it is 11.5 %
     assert chk["tau_tot_s"]["rel_change"] == pytest.approx(0.308 / 2.986, rel=1e-6)
-    assert (2.986 - 2.678) / 2.678 == pytest.approx(0.115, abs=0.0005)
+    moved = chk["tau_tot_s"]["tightened"] - chk["tau_tot_s"]["default"]
+    assert moved / chk["tau_tot_s"]["default"] == pytest.approx(0.115, abs=0.0005)
     assert chk["passed"] is False
     tau_ref = REF["published-code"]["tau"]["sampled"]
     assert abs(chk["tau_tot_s"]["default"] - tau_ref["tau_tot_s"]) <= 1.5 * abs(
