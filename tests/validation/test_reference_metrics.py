@@ -99,11 +99,13 @@ def test_reference_settings_follow_the_spec():
 
 
 def test_reference_visits_the_zone():
-    """The stored nominal runs exercise what the comparison needs: many stays, and re-entries."""
+    """The stored nominal runs exercise what the comparison needs: many stays, stays still running at
+    the horizon (counted up to T; under the streak bug not counted as a sampled run), and re-entries."""
     for preset in PRESETS:
         tot, _ = stored_metrics(preset, "continuous")
         assert np.count_nonzero(tot > 0) >= 20, preset
-        assert max(len(r["events_s"]) for r in rows(preset)) >= 3, preset
+        assert any(len(r["events_s"]) % 2 for r in rows(preset)), preset
+    assert max(len(r["events_s"]) for r in rows("published-code")) >= 4
 
 
 @pytest.mark.parametrize("preset", PRESETS)
