@@ -29,10 +29,11 @@ Tolerances, from both methods' errors (measured; see docs/testing.md
 * ``published-code`` model (sampled metrics, multiples of 0.1 s) with its
   coupled integration tightened 1000× (rtol 1e-6, atol 4.5e-8 µm): every
   bacterium's sampled total and longest stay equal the reference's (measured:
-  all 50).  Allowed: at most two bacteria differ, by at most one sample each
-  (a sample within squidflow's position error of the zone boundary), i.e.
-  τ_tot within 0.004 s and τ_max within 0.1 s.  At its own tolerances the preset
-  is off by 0.22 s (see ``test_published_code.py``).
+  all 50).  Allowed: exact equality for every bacterium none of whose samples
+  lies within 0.05 µm of the zone boundary in the reference (47 of 50); the
+  other three may differ by one sample (0.1 s), since squidflow's position
+  error at rtol 1e-6 over 30 s can reach ~5e-3 µm.  At its own tolerances the
+  preset is off by 0.22 s (see ``test_published_code.py``).
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ PRESETS = ("paper", "published-code")
 
 #: bounds on the stored reference's own error (see the module docstring)
 REF_ERR_CONTINUOUS = {"paper": 1e-7, "published-code": 1e-4}  # s
+#: samples nearer than this to the zone boundary may flip with squidflow's position error at rtol 1e-6
+#: over 30 s (10× its local tolerance 1e-6 · 500 µm, times a global growth of 10)
+NEAR_UM = 0.05
 
 
 def rows(preset: str) -> list[dict]:
@@ -159,10 +163,14 @@ def test_published_code_model_matches_reference(flows, direct):
     assert r.method == "sampled" and r.horizon_s == 30.0
     tot, lon = stored_metrics("published-code", "sampled")
     tau = STORED["presets"]["published-code"]["tau"]["sampled"]
-    differ = np.flatnonzero((np.abs(r.total_s - tot) > 1e-9) | (np.abs(r.longest_s - lon) > 1e-9))
-    assert len(differ) <= 2, differ
-    assert np.all(np.abs(r.total_s - tot) <= 0.1 + 1e-9) and np.all(np.abs(r.longest_s - lon) <= 0.1 + 1e-9)
-    assert r.tau_tot_s == pytest.approx(tau["tau_tot_s"], abs=0.004)
+    # a sample closer to the zone boundary than NEAR_UM may flip within squidflow's position error
+    near = np.array([row["sample_margin_um"] < NEAR_UM for row in rows("published-code")])
+    assert near.sum() <= 3
+    d_tot, d_lon = np.abs(r.total_s - tot), np.abs(r.longest_s - lon)
+    off = np.flatnonzero(~near & ((d_tot > 1e-9) | (d_lon > 1e-9)))
+    assert len(off) == 0, {int(b): (r.total_s[b], tot[b], r.longest_s[b], lon[b]) for b in off}
+    assert np.all(d_tot[near] <= 0.1 + 1e-9) and np.all(d_lon[near] <= 0.1 + 1e-9)
+    assert r.tau_tot_s == pytest.approx(tau["tau_tot_s"], abs=0.1 * near.sum() / 50 + 1e-9)
     assert r.tau_max_s == pytest.approx(tau["tau_max_s"], abs=0.1 + 1e-9)
 
 
