@@ -13,7 +13,7 @@ numbers; docs/testing.md §"Independent references"):
 * the observed order (three-level Richardson, :func:`observed_order`) lies in
   [0.8, 1.2] for all four measures: a first-order method (ε ∝ h; the
   regularisation error of Cortez 2001 is O(ε) next to the boundary) in its
-  pre-asymptotic range; measured 0.85–0.98.  A flow that does not converge
+  pre-asymptotic range; measured 0.82–0.99.  A flow that does not converge
   (order ≤ 0) or a second-order one (≈ 2) fails;
 * the L2 order of u_y, the one the README quotes (≈ 0.95), lies in [0.9, 1.0]
   (measured 0.94 and 0.96), and the L2 differences are the README's 0.038,
