@@ -38,6 +38,8 @@ from squidflow.cavity import convergence as conv
 from squidflow.cavity.sampling import measure_peaks
 from squidflow.config import load_config
 
+pytestmark = pytest.mark.slow  # four flow solves up to ρ = 30 and 100,000 point evaluations
+
 RHOS = (5.0, 10.0, 20.0, 30.0)
 MEASURES = ("l2_uy", "linf", "l2_uy_far", "linf_far")
 

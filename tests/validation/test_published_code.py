@@ -88,6 +88,7 @@ def test_published_code_readme_numbers_grid(flows):
         chk["tau_tot_s"]["default"] - chk["tau_tot_s"]["tightened"])
 
 
+@pytest.mark.slow
 def test_tolerance_check_passes_for_paper(flows, direct):
     """`paper` at its own tolerances passes the §4 check (exact velocity: 9.6e-5 and 3.1e-4), and its τ
     are the README's bracketed direct-evaluator values."""

@@ -138,6 +138,7 @@ def test_paper_at_its_tolerances(flows, direct):
     np.testing.assert_allclose(r.longest_s, lon, rtol=0, atol=5e-3)
 
 
+@pytest.mark.slow
 def test_paper_tightened_matches_reference(flows, direct):
     """`paper` at rtol 1e-8, atol 1e-6 µm: every stay to 2e-5 s (continuous roots on the dense output)."""
     r = _simulate("paper", flows["paper"], direct["paper"], **{"transport.rtol": 1e-8, "transport.atol": 1e-6})
@@ -153,6 +154,7 @@ def test_paper_tightened_matches_reference(flows, direct):
         np.testing.assert_allclose(r.events[b], row["events_s"], rtol=0, atol=2e-5, err_msg=str(b))
 
 
+@pytest.mark.slow
 def test_published_code_model_matches_reference(flows, direct):
     """The `published-code` model (geometry, slip offset, ω in rad/s, 30 s, R_p, sampled metrics with the
     streak bug) with its coupled integration tightened 1000×: the sampled metrics of the reference."""
