@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.squidflow-installed
 OUT ?= results
 
-.PHONY: run test bench clean
+.PHONY: run test bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,7 +17,20 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/squidflow reproduce --scale quick --preset paper --out $(OUT)
 
-test: $(STAMP)
+# The browser tests (tests/test_explore.py) need Debian's chromium and chromedriver:
+# installed here when missing and apt-get can be used (root).
+browser:
+	@if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then \
+	  if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	    echo "installing chromium and chromium-driver for the browser tests"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver; \
+	  else \
+	    echo "warning: chromium/chromedriver not found and apt-get cannot be used: the browser tests will fail" \
+	         "(install chromium and chromium-driver, or set SQUIDFLOW_SKIP_BROWSER_TESTS=1)"; \
+	  fi; \
+	fi
+
+test: $(STAMP) browser
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)

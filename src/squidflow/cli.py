@@ -24,6 +24,7 @@ COMMANDS = {
     "figures": "rebuild Figs 6, 7 and the supplementary study figures of a sweep folder from saved results",
     "ablation": "every difference between the presets, one switch at a time: ablation.csv, bar figure (MODEL.md §10)",
     "reproduce": "everything: flow, nominal run, convergence, sweep, analysis and every figure, with an index page",
+    "explore": "a live web app: sliders for U_B, omega, U_C, Y0, the flow and the bacteria, and a study view",
 }
 
 
@@ -108,6 +109,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
                    help="override a key on both presets, e.g. --set transport.n_bacteria=10 (keys of a switch "
                         "are refused; repeatable)")
+    p = sub.add_parser("explore", help=COMMANDS["explore"], description=COMMANDS["explore"] + " (docs/explore.md)")
+    p.add_argument("--preset", default="paper", choices=PRESETS, help="model preset (default: paper)")
+    p.add_argument("--config", metavar="FILE", help="TOML file overriding preset keys")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                   help="override one config key, e.g. --set transport.n_bacteria=20 (repeatable)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1; others warn)")
+    p.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    p.add_argument("--results", metavar="DIR", help="a reproduce or sweep folder for the study view "
+                   "(e.g. docs/results/paper); no file outside it is read")
     return parser
 
 
@@ -121,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         return _sweep_folder_command(args)
     if args.command == "ablation":
         return _ablation_command(args)
+    if args.command == "explore":
+        return _explore_command(args)
     try:
         cfg = load_config(args.preset, args.config, args.overrides)
         out = Path(args.out)
@@ -167,6 +179,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def _explore_command(args) -> int:
+    if not 0 <= args.port <= 65535:
+        print(f"squidflow explore: error: --port: got {args.port}; allowed: 0 to 65535", file=sys.stderr)
+        return 2
+    try:
+        cfg = load_config(args.preset, args.config, args.overrides)
+        if args.results is not None and not Path(args.results).is_dir():
+            raise ValueError(f"--results: {args.results!r} is not a folder; give a reproduce or sweep output folder")
+        try:
+            from .explore.app import serve
+        except ImportError as exc:
+            print(f"squidflow explore: error: {exc}; install the extra: pip install 'squidflow[explore]'",
+                  file=sys.stderr)
+            return 2
+        return serve(cfg, host=args.host, port=args.port, results=args.results)
+    except OSError as exc:
+        print(f"squidflow explore: error: cannot serve on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 2
+    except (ValueError, TransportError) as exc:  # ConfigError is a ValueError
+        print(f"squidflow explore: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def _ablation_command(args) -> int:

@@ -7,6 +7,7 @@ Layout of ``OUT``::
     convergence/  squidflow convergence  convergence.csv and plot (supplement)
     sweep/        squidflow sweep + analyze, extremes, Figs 6-7, supplementary figures
     index.md      every figure and the key numbers
+    index.html    the same as one page, viewable offline (relative image paths)
     reproduce.json  wall times of each stage and the settings used
 
 ``--scale quick`` uses ``study.quick_n_base`` base samples (64: 640 sets);
@@ -88,7 +89,7 @@ def reproduce_job(cfg: Config, out_dir: Path, *, scale: str = "quick", executor:
     (out / "reproduce.json").write_text(json.dumps(summary, indent=1))
     write_index(out, cfg, summary, flow_info, conv, analysis, [Path(f) for f in figs])
     if verbose:
-        print(f"[squidflow] reproduce ({scale}) done in {times['total']:.0f} s; open {out / 'index.md'}",
+        print(f"[squidflow] reproduce ({scale}) done in {times['total']:.0f} s; open {out / 'index.html'} (or index.md)",
               file=sys.stderr)
     return summary
 
@@ -105,39 +106,76 @@ def _fmt_indices(sobol: dict, metric: str) -> list[str]:
 
 def write_index(out: Path, cfg: Config, summary: dict, flow_info: dict, conv: dict, analysis: dict,
                 study_figs: list[Path]) -> Path:
-    """``index.md``: each figure (PNG) and the key numbers, with links to the data."""
+    """``index.md`` and ``index.html``: each figure (PNG) and the key numbers, with links to the data."""
     sobol = json.loads((out / "sweep" / "sobol.json").read_text())
     t = summary["seconds"]
     peaks = {k: v for k, v in flow_info.get("peak_speed_um_s", {}).items()
              if k in ("inlet", "appendage_surfaces", "narrow_section")}
-    lines = [
-        f"# squidflow reproduction: preset `{cfg.preset}`, scale `{summary['scale']}`",
-        "",
-        f"Config hash `{summary['config_hash'][:16]}`; resolved config: [config.toml](config.toml). "
-        f"Wall time {t['total']:.0f} s (stages in [reproduce.json](reproduce.json)).",
-        "",
-        "## Key numbers",
-        "",
-        f"- Nominal τ_tot = {summary['nominal']['tau_tot_s']:.4f} s, τ_max = {summary['nominal']['tau_max_s']:.4f} s "
+    title = f"squidflow reproduction: preset `{cfg.preset}`, scale `{summary['scale']}`"
+    intro = (f"Config hash `{summary['config_hash'][:16]}`; resolved config: [config.toml](config.toml). "
+             f"Wall time {t['total']:.0f} s (stages in [reproduce.json](reproduce.json)).")
+    numbers = [
+        f"Nominal τ_tot = {summary['nominal']['tau_tot_s']:.4f} s, τ_max = {summary['nominal']['tau_max_s']:.4f} s "
         f"over T = {summary['nominal']['horizon_s']:.3g} s ([run/metrics.json](run/metrics.json)).",
-        f"- Flow at exhale: peak speeds {', '.join(f'{k} {v:.1f} µm/s' for k, v in peaks.items() if isinstance(v, (int, float)))} "
+        f"Flow at exhale: peak speeds {', '.join(f'{k} {v:.1f} µm/s' for k, v in peaks.items() if isinstance(v, (int, float)))} "
         "([flow/flow.json](flow/flow.json)).",
-        f"- Sweep: N = {summary['n_base']}, {summary['n_sets']} parameter sets, {summary['n_failed']} failed, "
+        f"Sweep: N = {summary['n_base']}, {summary['n_sets']} parameter sets, {summary['n_failed']} failed, "
         f"{t.get(next(k for k in t if k.startswith('sweep')), 0):.0f} s ([sweep/results.parquet](sweep/results.parquet)).",
-        "",
     ]
-    for metric in ("tau_tot_s", "tau_max_s"):
-        if metric in sobol:
-            lines += [f"### Sobol' indices of {metric} (95 % intervals)", "", *_fmt_indices(sobol, metric), ""]
-    lines += ["## Figures", ""]
+    tables = [(f"Sobol' indices of {metric} (95 % intervals)", _fmt_indices(sobol, metric))
+              for metric in ("tau_tot_s", "tau_max_s") if metric in sobol]
     figs = [("Fig 2: geometry and cilia slip", "flow/fig2.png"), ("Fig 3: the breathing flow", "flow/fig3.png"),
             ("Flow animation", "flow/flow_cycle.gif"), ("Fig 4: trajectories", "run/fig4.png"),
             ("Fig 5: critical-zone metrics", "run/fig5.png"), ("Bacteria animation", "run/bacteria_cycle.gif")]
-    figs += [(p.stem, str(p.relative_to(out))) for p in study_figs if p.suffix == ".png"]
+    figs += [(p.stem, p.relative_to(out).as_posix()) for p in study_figs if p.suffix == ".png"]
     figs += [("Supplement: convergence", "convergence/convergence.png")]
-    for title, rel in figs:
-        if (out / rel).is_file():
-            lines += [f"### {title}", "", f"![{title}]({rel})", ""]
+    figs = [(ft, rel) for ft, rel in figs if (out / rel).is_file()]
+    lines = [f"# {title}", "", intro, "", "## Key numbers", "", *(f"- {n}" for n in numbers), ""]
+    for heading, rows in tables:
+        lines += [f"### {heading}", "", *rows, ""]
+    lines += ["## Figures", ""]
+    for ft, rel in figs:
+        lines += [f"### {ft}", "", f"![{ft}]({rel})", ""]
     path = out / "index.md"
     path.write_text("\n".join(lines))
+    write_index_html(out / "index.html", title, intro, numbers, tables, figs)
+    return path
+
+
+def _inline_html(text: str) -> str:
+    """Markdown inline code and links of the index text as HTML (the text itself is escaped)."""
+    import html
+    import re
+
+    s = html.escape(text, quote=True)
+    s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
+    return re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', s)
+
+
+def write_index_html(path: Path, title: str, intro: str, numbers: list[str], tables: list[tuple[str, list[str]]],
+                     figs: list[tuple[str, str]]) -> Path:
+    """One self-contained page (no scripts, no remote resources; images by relative path), viewable offline."""
+    import html
+
+    body = [f"<h1>{_inline_html(title)}</h1>", f"<p>{_inline_html(intro)}</p>", "<h2>Key numbers</h2>", "<ul>"]
+    body += [f"<li>{_inline_html(n)}</li>" for n in numbers] + ["</ul>"]
+    for heading, rows in tables:
+        cells = [[c.strip() for c in r.strip("|").split("|")] for r in rows]
+        head, data = cells[0], cells[2:]
+        body += [f"<h3>{_inline_html(heading)}</h3>", '<table class="sobol">',
+                 "<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in head) + "</tr>"]
+        body += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in data] + ["</table>"]
+    body += ["<h2>Figures</h2>"]
+    for ft, rel in figs:
+        src = html.escape(rel, quote=True)
+        body += [f'<figure><a href="{src}"><img src="{src}" alt="{html.escape(ft, quote=True)}"></a>'
+                 f"<figcaption>{html.escape(ft)}</figcaption></figure>"]
+    page = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{html.escape(title.replace('`', ''))}</title><style>"
+            "body{font-family:sans-serif;max-width:1200px;margin:1em auto;padding:0 1em;color:#222}"
+            "img{max-width:100%;border:1px solid #ddd}table.sobol{border-collapse:collapse}"
+            "table.sobol td,table.sobol th{border:1px solid #bbb;padding:2px 8px;text-align:right}"
+            "figure{margin:1.5em 0}figcaption{font-weight:bold}code{background:#f3f3f3}"
+            "</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    path.write_text(page, encoding="utf-8")
     return path
