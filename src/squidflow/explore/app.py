@@ -81,11 +81,12 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     for p in PARAMETERS:
         lo, hi = ex.ranges[p]
         sliders[p] = Slider(start=lo, end=hi, value=params[p], step=_step(lo, hi), name=p, width=300,
-                            title=f"{ex_label(p)} ({ex.unit(p)})", format="0[.]00")
+                            title=f"{ex_label(p)} ({ex.unit(p)})", format="0[.]00",
+                            css_classes=[f"sf-slider-{p}"])
     dt = float(ex.cfg["transport.output_interval"])
     T0 = ex.horizon(params["omega"])
     tslider = Slider(start=0.0, end=T0, value=0.0, step=dt, name="t", width=300, title="time t (s)",
-                     format="0[.]00")
+                     format="0[.]00", css_classes=["sf-slider-t"])
     play = Toggle(label="▶ play / ❚❚ pause", name="play", width=300, active=False)
     message = Div(name="message", width=320, text="")
     metrics = Div(name="metrics", width=320, text="")
@@ -198,7 +199,9 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
         new, errs = ex.check(raw, base=state["params"])
         if errs:
             reset_sliders(new)
-        if state["result"] is not None and new == state["params"] and not errs:
+        if state["result"] is not None and new == state["params"]:
+            if errs:
+                show_messages(errs)
             return
         t0 = time.perf_counter()
         try:
@@ -234,7 +237,8 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
         except (TypeError, ValueError):
             ok = False
         if not ok:
-            show_messages([f"t: got {str(new)[:40]!r}; allowed: a number in [0, {tslider.end:g}] s"])
+            shown = new if isinstance(new, (int, float)) else str(new)[:40]
+            show_messages([f"t: got {shown!r}; allowed: a number in [0, {tslider.end:g}] s"])
             tslider.value = 0.0
             return
         show_frame()
