@@ -36,6 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "docs" / "results" / "paper"
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 OVERRIDES = {"discretisation.rho": 10.0, "transport.n_bacteria": 10}
+if os.environ.get("SQUIDFLOW_EXPLORE_FULL") == "1":  # docs figures: the paper preset as it is (slow first build)
+    OVERRIDES = {}
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--window-size=1400,900")
@@ -208,6 +210,29 @@ return {run: t.getAttribute('data-run'), params: t.getAttribute('data-params'), 
         tau_max_s: v('#sf-tau-max'), text: t.textContent};""")
 
 
+#: record (time, value) of every slider change and (time, parameters) of every metrics update, painted
+HOOKS = """
+const d = Bokeh.documents[0], s = d.get_model_by_name(arguments[0]), m = d.get_model_by_name('metrics');
+window.__sf = {changes: [], shown: []};
+s.connect(s.properties.value.change, () => window.__sf.changes.push([performance.now(), s.value]));
+m.connect(m.properties.text.change, () => { const text = m.text;
+  requestAnimationFrame(() => window.__sf.shown.push([performance.now(), text])); });
+"""
+#: ms from the last change to arguments[1] until the first painted metrics showing that value (null: not yet)
+LATENCY = """
+const name = arguments[0], value = arguments[1], sf = window.__sf;
+const ch = sf.changes.filter(c => c[1] === value); if (!ch.length) return null;
+const t0 = ch[ch.length - 1][0];
+for (const [t, text] of sf.shown) {
+  if (t < t0) continue;
+  const div = document.createElement('div'); div.innerHTML = text;
+  const p = JSON.parse(div.querySelector('table').getAttribute('data-params'));
+  if (p[name] === value) return Math.max(t - t0, 1e-3);
+}
+return null;
+"""
+
+
 def shown_metrics(drv) -> dict:
     """Run number, parameters and τ values exactly as the page shows them (read in one step)."""
     m = drv.execute_script(SHOWN, "#sf-metrics")
@@ -234,15 +259,17 @@ def test_live_view_slider_moves_resimulate(server, browser, cfg, explorer, tmp_p
     assert before["params"] == explorer.nominal
     latencies, shown = [], []
     for name, dx in (("U_B", 60), ("omega", -50), ("Y0", 40)):
+        browser.execute_script(HOOKS, name)
         host = deep(browser, f".sf-slider-{name}")
         handle = browser.execute_script("return arguments[0].shadowRoot.querySelector('.noUi-handle')", host)
         chain = ActionChains(browser).click_and_hold(handle).move_by_offset(dx // 2, 0).move_by_offset(dx - dx // 2, 0)
         chain.release().perform()
-        t0 = time.perf_counter()
         # the slider's value in the page once the mouse is released; the page must show the run for it
         value = browser.execute_script("return Bokeh.documents[0].get_model_by_name(arguments[0]).value", name)
         now = wait_for(lambda: (m := shown_metrics(browser)) and m["params"][name] == value and m, 30)
-        latencies.append(time.perf_counter() - t0)
+        # latency on the page's clock: last change of the slider value -> next painted frame showing its result
+        lat = wait_for(lambda: browser.execute_script(LATENCY, name, value), 10)
+        latencies.append(lat / 1e3)
         shown.append(now)
         assert value != before["params"][name]
     # every shown result equals squidflow.simulate for the same parameters (same flow and evaluator)
@@ -257,6 +284,12 @@ def test_live_view_slider_moves_resimulate(server, browser, cfg, explorer, tmp_p
     phase = DEEP.replace("return deep(document);", "return deep(document).textContent;")
     wait_for(lambda: "t = 0.00 s" not in browser.execute_script(phase, "#sf-phase"), 10)
     play.click()
+    # the screenshot at 40 % of the run: trails visible
+    T = browser.execute_script("return Bokeh.documents[0].get_model_by_name('t').end")
+    t_shot = round(0.4 * T / cfg["transport.output_interval"]) * cfg["transport.output_interval"]
+    browser.execute_script("Bokeh.documents[0].get_model_by_name('t').value = arguments[0]", t_shot)
+    wait_for(lambda: f"t = {t_shot:.2f} s" in browser.execute_script(phase, "#sf-phase"), 10)
+    time.sleep(0.3)
     shot = tmp_path / "explore.png"
     browser.save_screenshot(str(shot))
     assert shot.stat().st_size > 10_000
@@ -265,7 +298,7 @@ def test_live_view_slider_moves_resimulate(server, browser, cfg, explorer, tmp_p
         shutil.copy(shot, ROOT / "docs" / "img" / "explore.png")
     record = {"latencies_s": latencies, "screenshot": str(shot)}
     (tmp_path / "latency.json").write_text(json.dumps(record))
-    print(f"\nexplore latency after a slider release (s): {', '.join(f'{v:.3f}' for v in latencies)}; "
+    print(f"\nexplore latency, last slider change to painted result (s): {', '.join(f'{v:.3f}' for v in latencies)}; "
           f"screenshot {shot}")
     assert max(latencies) < 5.0  # a hang guard; the measured figures are in docs/explore.md
 

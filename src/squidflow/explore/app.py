@@ -71,6 +71,7 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
                               Toggle)
     from bokeh.palettes import Magma256
     from bokeh.plotting import figure
+    from bokeh.transform import dodge
 
     ex = explorer
     query = _query(doc)
@@ -130,13 +131,14 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
 
     # -- per-bacterium metrics
     per_src = ColumnDataSource({"b": [], "x0": [], "total": [], "longest": []})
-    per = figure(name="per_bacterium", width=420, height=260, title="per bacterium: total time and longest stay",
+    per = figure(name="per_bacterium", width=420, height=260, title="per bacterium: total time and longest stay (lines: τ_tot, τ_max)",
                  x_axis_label="bacterium (start x0 from left to right)", y_axis_label="s", tools="save,reset")
-    per.vbar(x="b", top="total", width=0.4, source=per_src, color="#1f5fbf", legend_label="total in zones")
-    per.vbar(x="b", top="longest", width=0.4, source=per_src, color="#d62728", alpha=0.6,
+    per.vbar(x=dodge("b", -0.2), top="total", width=0.4, source=per_src, color="#1f5fbf",
+             legend_label="total in zones")
+    per.vbar(x=dodge("b", 0.2), top="longest", width=0.4, source=per_src, color="#d62728",
              legend_label="longest stay")
-    span_tot = Span(location=0, dimension="width", line_color="#1f5fbf", line_dash="dashed")
-    span_max = Span(location=0, dimension="width", line_color="#d62728", line_dash="dotted")
+    span_tot = Span(location=0, dimension="width", line_color="#1f5fbf", line_dash="dashed")  # τ_tot
+    span_max = Span(location=0, dimension="width", line_color="#d62728", line_dash="dotted")  # τ_max
     per.add_layout(span_tot)
     per.add_layout(span_max)
     per.add_tools(HoverTool(tooltips=[("bacterium", "@b"), ("x0", "@x0{0.0} µm"), ("total", "@total{0.000} s"),
