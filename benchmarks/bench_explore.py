@@ -148,6 +148,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--pause", type=float, default=1.0, help="mean pause between moves of one session, s")
     ap.add_argument("--set", action="append", default=[], dest="overrides", metavar="KEY=VALUE")
+    ap.add_argument("--rounds", type=int, default=2, help="load rounds on the same server, each followed by the "
+                    "settle wait (memory bounded: the second round ends where the first did)")
     ap.add_argument("--settle", type=float, default=40.0, help="s to wait after the sessions close before the "
                     "last memory sample (the server drops unused sessions after ~15-30 s)")
     ap.add_argument("--out", default=str(Path(__file__).with_name("bench_explore.json")))
@@ -169,16 +171,25 @@ def main(argv=None) -> int:
         threading.Thread(target=sample, daemon=True).start()
         out: dict = {}
         lock = threading.Lock()
-        deadline = time.time() + args.seconds
-        threads = [threading.Thread(target=session_worker, args=(url, deadline, args.pause, i, out, lock))
-                   for i in range(args.sessions)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join(args.seconds + 120)
+        rounds = []
+        for rnd in range(args.rounds):
+            t_round = time.time() - t_start
+            deadline = time.time() + args.seconds
+            threads = [threading.Thread(target=session_worker,
+                                        args=(url, deadline, args.pause, rnd * 1000 + i, out, lock))
+                       for i in range(args.sessions)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(args.seconds + 120)
+            t_end = time.time() - t_start
+            during = [r for t, r in samples if t_round <= t <= t_end]
+            time.sleep(args.settle)
+            rounds.append({"rss_max_mb": max(during) if during else None, "rss_after_settle_mb": rss_mb(proc.pid),
+                           "rss_mean_last_10s_mb": statistics.fmean([r for t, r in samples if t_end - 10 <= t <= t_end]
+                                                                   or [float("nan")])})
         t_load = time.time() - t_start
         rss_during = [r for _, r in samples]
-        time.sleep(args.settle)
         stop.set()
         rss_after = rss_mb(proc.pid)
         alive = proc.poll() is None
@@ -202,17 +213,21 @@ def main(argv=None) -> int:
                       "p95": lat[int(0.95 * (len(lat) - 1))] if lat else None, "max": lat[-1] if lat else None},
         "rss_mb": {"idle_before": rss_idle, "max_during": max(rss_during) if rss_during else None,
                    "mean_first_10s": statistics.fmean(first) if first else None,
-                   "mean_last_10s": statistics.fmean(last) if last else None, "after_settle": rss_after},
+                   "mean_last_10s_round1": statistics.fmean(last) if last else None, "after_settle": rss_after,
+                   "rounds": rounds},
         "wall_s": t_load, "server_alive": alive, "http_status_after": status,
     }
     Path(args.out).write_text(json.dumps(summary, indent=1))
     r, lt = summary["rss_mb"], summary["latency_s"]
+    maxes = ", ".join(f"{x['rss_max_mb']:.0f}" for x in rounds)
+    afters = ", ".join(f"{x['rss_after_settle_mb']:.0f}" for x in rounds)
     print(f"{args.sessions} sessions x {args.seconds:g} s: {summary['moves']} moves + {summary['bad_moves']} crafted "
           f"bad values, {summary['errors']} errors; latency p50 {lt['p50']:.3f} s, p95 {lt['p95']:.3f} s, "
           f"max {lt['max']:.3f} s; server RSS idle {r['idle_before']:.0f} MB, max {r['max_during']:.0f} MB, "
-          f"first/last 10 s {r['mean_first_10s']:.0f}/{r['mean_last_10s']:.0f} MB, after close {r['after_settle']:.0f} MB;"
+          f"max per round {maxes} MB, after each round's close {afters} MB;"
           f" serving after: HTTP {status}")
     return 0 if not errors and alive else 1
+
 
 
 if __name__ == "__main__":

@@ -36,7 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "docs" / "results" / "paper"
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 OVERRIDES = {"discretisation.rho": 10.0, "transport.n_bacteria": 10}
-if os.environ.get("SQUIDFLOW_EXPLORE_FULL") == "1":  # docs figures: the paper preset as it is (slow first build)
+FULL = os.environ.get("SQUIDFLOW_EXPLORE_FULL") == "1"
+if FULL:  # the docs' latency figures: the paper preset as it is, with the user's flow and grid caches
     OVERRIDES = {}
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -61,6 +62,8 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def explorer(cfg):
+    if FULL:  # a manual docs run only: the user's caches (server and test), not the isolated ones
+        os.environ.pop("SQUIDFLOW_CACHE_DIR", None)
     flow = build_flow(cfg)
     return Explorer(cfg, flow=flow, evaluator=make_evaluator("grid", flow, cfg))
 

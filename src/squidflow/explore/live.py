@@ -123,6 +123,10 @@ class Explorer:
         JY, JX = np.meshgrid(jy, jx, indexing="ij")
         keep = self.field.inside[JY, JX]
         self._arrow_idx = (JY[keep], JX[keep])
+        # the basis fields at the fluid points only: each frame is a combination of these
+        self._inside = np.flatnonzero(self.field.inside.ravel())
+        self._vc = self.field.v_c.reshape(-1, 2)[self._inside]
+        self._vb = self.field.v_b.reshape(-1, 2)[self._inside]
         self._arrow_len = 0.8 * ARROW_STRIDE * float(self.field.x[1] - self.field.x[0])
 
     # ------------------------------------------------------------------ setup
@@ -171,8 +175,12 @@ class Explorer:
 
     def speed_scale(self, params: Mapping[str, float]) -> float:
         """Top of the colour scale: the largest fluid speed over a breath cycle (a = 0 or 1)."""
-        s = [np.nanmax(self.field.speed(a, params["U_B"], params["U_C"])) for a in (0.0, 1.0)]
+        s = [np.max(self._fluid_speed(a, params["U_B"], params["U_C"]), initial=0.0) for a in (0.0, 1.0)]
         return float(max(max(s), 2 * SPEED_FLOOR))
+
+    def _fluid_speed(self, a: float, U_B: float, U_C: float) -> np.ndarray:
+        u = U_C * self._vc + (U_B * a) * self._vb
+        return np.hypot(u[:, 0], u[:, 1])
 
     def frame(self, res: TransportResult, k: int) -> Frame:
         """The view at output time ``res.times[k]`` (``k`` is clipped to the run)."""
@@ -181,10 +189,10 @@ class Explorer:
         t = float(res.times[k])
         a = 1.0 if res.steady else float(breathing.amplitude(t, p["omega"], self.convention))
         phase = (t / breathing.period(p["omega"], self.convention)) % 1.0
-        u = self.field.velocity(a, p["U_B"], p["U_C"])
-        speed = np.hypot(u[..., 0], u[..., 1]).astype(np.float32)
+        speed = np.full(self.field.shape, np.nan, dtype=np.float32)
+        speed.ravel()[self._inside] = self._fluid_speed(a, p["U_B"], p["U_C"])
         jy, jx = self._arrow_idx
-        ua = u[jy, jx]
+        ua = p["U_C"] * self.field.v_c[jy, jx] + (p["U_B"] * a) * self.field.v_b[jy, jx]
         norm = np.hypot(ua[:, 0], ua[:, 1])
         ok = norm > 0
         d = np.zeros_like(ua)
