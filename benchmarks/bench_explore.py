@@ -50,6 +50,14 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (/proc/PID/stat)."""
+    import os
+
+    f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def start_server(overrides: list[str]) -> tuple[subprocess.Popen, int, list[str]]:
     port = free_port()
     args = [sys.executable, "-m", "squidflow.cli", "explore", "--port", str(port)]
@@ -168,6 +176,7 @@ def main(argv=None) -> int:
                 stop.wait(1.0)
 
         rss_idle = rss_mb(proc.pid)
+        cpu0, client0 = cpu_s(proc.pid), time.process_time()
         threading.Thread(target=sample, daemon=True).start()
         out: dict = {}
         lock = threading.Lock()
@@ -189,6 +198,7 @@ def main(argv=None) -> int:
                            "rss_mean_last_10s_mb": statistics.fmean([r for t, r in samples if t_end - 10 <= t <= t_end]
                                                                    or [float("nan")])})
         t_load = time.time() - t_start
+        server_cpu, client_cpu = cpu_s(proc.pid) - cpu0, time.process_time() - client0
         rss_during = [r for _, r in samples]
         stop.set()
         rss_after = rss_mb(proc.pid)
@@ -215,7 +225,9 @@ def main(argv=None) -> int:
                    "mean_first_10s": statistics.fmean(first) if first else None,
                    "mean_last_10s_round1": statistics.fmean(last) if last else None, "after_settle": rss_after,
                    "rounds": rounds},
-        "wall_s": t_load, "server_alive": alive, "http_status_after": status,
+        "wall_s": t_load, "server_cpu_s": server_cpu, "client_cpu_s": client_cpu,
+        "load_average": Path("/proc/loadavg").read_text().split()[:3],
+        "server_alive": alive, "http_status_after": status,
     }
     Path(args.out).write_text(json.dumps(summary, indent=1))
     r, lt = summary["rss_mb"], summary["latency_s"]
@@ -225,7 +237,7 @@ def main(argv=None) -> int:
           f"bad values, {summary['errors']} errors; latency p50 {lt['p50']:.3f} s, p95 {lt['p95']:.3f} s, "
           f"max {lt['max']:.3f} s; server RSS idle {r['idle_before']:.0f} MB, max {r['max_during']:.0f} MB, "
           f"max per round {maxes} MB, after each round's close {afters} MB;"
-          f" serving after: HTTP {status}")
+          f" serving after: HTTP {status}; CPU s server {server_cpu:.0f}, client {client_cpu:.0f} over {t_load:.0f} s")
     return 0 if not errors and alive else 1
 
 

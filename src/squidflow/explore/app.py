@@ -118,7 +118,7 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     plot.segment("x0", "y0", "x1", "y1", source=arrow_src, line_color="white", line_alpha=0.65)
     plot.scatter("x1", "y1", angle="angle", marker="triangle", size=5, source=arrow_src, color="white", alpha=0.65)
     trail_src = ColumnDataSource({"xs": [], "ys": []})
-    plot.multi_line("xs", "ys", source=trail_src, line_color="#9ecae1", line_alpha=0.7, line_width=1.2)
+    plot.multi_line("xs", "ys", source=trail_src, line_color="#00e5ff", line_alpha=0.8, line_width=1.2)
     bact_src = ColumnDataSource({"x": [], "y": [], "in_zone": [], "index": [], "colour": []})
     bact = plot.scatter("x", "y", source=bact_src, size=7, fill_color="colour", line_color="black",
                         legend_label="bacteria (yellow: in a zone)")
@@ -131,7 +131,7 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
 
     # -- per-bacterium metrics
     per_src = ColumnDataSource({"b": [], "x0": [], "total": [], "longest": []})
-    per = figure(name="per_bacterium", width=420, height=260, title="per bacterium: total time and longest stay (lines: τ_tot, τ_max)",
+    per = figure(name="per_bacterium", width=420, height=260, title="per bacterium (lines: τ_tot, τ_max)",
                  x_axis_label="bacterium (start x0 from left to right)", y_axis_label="s", tools="save,reset")
     per.vbar(x=dodge("b", -0.2), top="total", width=0.4, source=per_src, color="#1f5fbf",
              legend_label="total in zones")
