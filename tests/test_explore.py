@@ -39,6 +39,7 @@ OVERRIDES = {"discretisation.rho": 10.0, "transport.n_bacteria": 10}
 FULL = os.environ.get("SQUIDFLOW_EXPLORE_FULL") == "1"
 if FULL:  # the docs' latency figures: the paper preset as it is, with the user's flow and grid caches
     OVERRIDES = {}
+N_ROWS = 20_480
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--window-size=1400,900")
@@ -119,6 +120,22 @@ def test_results_folder_refuses_paths_outside(tmp_path):
         ResultsFolder(tmp_path / "missing")
 
 
+def test_cli_and_bind_checks(tmp_path, capsys):
+    from squidflow.cli import main
+    from squidflow.explore.app import _study_inputs, bind_warning
+
+    assert main(["explore", "--results", str(tmp_path / "none")]) == 2
+    assert "--results" in capsys.readouterr().err
+    assert main(["explore", "--port", "70000"]) == 2
+    assert "--port: got 70000; allowed: 0 to 65535" in capsys.readouterr().err
+    assert main(["explore", "--set", "nominal.U_B=-1"]) == 2
+    assert "nominal.U_B" in capsys.readouterr().err
+    assert bind_warning("127.0.0.1", 8050) is None and bind_warning("localhost", 1) is None
+    assert "bound to 0.0.0.0, not loopback" in bind_warning("0.0.0.0", 8050)
+    tables, problem = _study_inputs(ResultsFolder(tmp_path))
+    assert tables is None and "holds no sweep" in problem
+
+
 # --------------------------------------------------------------------------- server and browser
 def _browser_or_fail():
     if CHROMIUM and CHROMEDRIVER:
@@ -142,8 +159,12 @@ def results_dir(tmp_path_factory):
     base = tmp_path_factory.mktemp("explore")
     root = base / "results"
     (root / "sweep").mkdir(parents=True)
-    for name in ("manifest.json", "results.parquet", "sobol.json", "subsets.json", "nominal.json", "config.toml"):
+    for name in ("manifest.json", "sobol.json", "subsets.json", "nominal.json", "config.toml"):
         shutil.copy(PAPER / "sweep" / name, root / "sweep" / name)
+    import pandas as pd  # the first 20,480 rows of the paper sweep's table keep the server start short
+
+    table = pd.read_parquet(PAPER / "sweep" / "results.parquet")
+    table[table["sample_index"] < N_ROWS].to_parquet(root / "sweep" / "results.parquet")
     shutil.copy(PAPER / "run" / "fig5.png", root / "fig5.png")
     (base / "secret.txt").write_text("not for the browser")
     (root / "escape.txt").symlink_to(base / "secret.txt")
@@ -344,7 +365,7 @@ def test_crafted_websocket_patches(server, browser):
     assert server["proc"].poll() is None
 
 
-def test_study_view_and_open_a_set(server, browser):
+def test_study_view_and_open_a_set(server, browser, results_dir):
     browser.get(server["url"] + "/study")
     wait_for(lambda: deep(browser, "a.sf-open"), 60)
     titles = browser.execute_script("""const d = Bokeh.documents[0];
@@ -354,7 +375,13 @@ def test_study_view_and_open_a_set(server, browser):
     assert "tau_tot_s over (U_B, omega)" in titles[4]
     n_cells = browser.execute_script("""const p = Bokeh.documents[0].get_model_by_name('heatmap');
         return p.renderers.find(r => r.name == 'cells').data_source.get_length();""")
-    assert n_cells == 50 * 50  # the full paper sweep fills every bin
+    import pandas as pd
+
+    from squidflow.study.heatmaps import binned_mean
+
+    t = pd.read_parquet(results_dir / "sweep" / "results.parquet")
+    _, _, mean = binned_mean(t["U_B"], t["omega"], t["tau_tot_s"], (50, 200), (0.5, 5.5), 50)
+    assert n_cells == np.isfinite(mean).sum() > 2000  # one rect per filled bin
     link = deep(browser, "a.sf-open")
     href = link.get_attribute("href")
     want = dict(re.findall(r"(\w+)=([-\d.e+]+)", href.split("?", 1)[1]))

@@ -28,7 +28,7 @@ from ..transport import PARAMETERS, TransportError
 from .live import SPEED_FLOOR, Explorer
 from .study import ResultsFolder
 
-__all__ = ["live_document", "make_server", "serve", "study_document"]
+__all__ = ["bind_warning", "live_document", "make_server", "serve", "study_document"]
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 FRAME_MS = 100  # play: one frame every this many ms
@@ -448,11 +448,19 @@ def make_server(explorer: Explorer, *, host: str = "127.0.0.1", port: int = 8050
     return server
 
 
+def bind_warning(host: str, port: int) -> str | None:
+    """The warning for a bind address other than loopback (None for 127.0.0.1, localhost, ::1)."""
+    if host in LOOPBACK:
+        return None
+    return (f"squidflow explore: warning: bound to {host}, not loopback: anyone who can reach this machine on "
+            f"port {port} can use the app (it has no authentication)")
+
+
 def serve(cfg, *, host: str = "127.0.0.1", port: int = 8050, results=None, verbose: bool = True) -> int:
     """Start the app and serve until interrupted (``squidflow explore``)."""
-    if host not in LOOPBACK:
-        print(f"squidflow explore: warning: bound to {host}, not loopback: anyone who can reach this machine on "
-              f"port {port} can use the app (it has no authentication)", file=sys.stderr)
+    warning = bind_warning(host, port)
+    if warning:
+        print(warning, file=sys.stderr)
     t0 = time.perf_counter()
     explorer = Explorer(cfg, verbose=verbose)
     explorer.run(explorer.nominal)  # warm-up: loads the compiled integrator

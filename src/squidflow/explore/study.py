@@ -116,12 +116,8 @@ def study_tables(data) -> dict:
             cells = {"x": CX[filled], "y": CY[filled], "width": np.full(filled.sum(), ex[1] - ex[0]),
                      "height": np.full(filled.sum(), ey[1] - ey[0]), "mean": mean[filled],
                      "count": counts[filled].astype(int)}
-            queries = []
-            for vx, vy in zip(cells["x"], cells["y"]):
-                p = dict(nominal)
-                p[x], p[y] = vx, vy
-                queries.append(live_query(p))
-            cells["url"] = queries
+            fixed = "".join(f"&{k}={nominal[k]:.6g}" for k in PARAMETERS if k not in (x, y))
+            cells["url"] = [f"/?{x}={vx:.6g}&{y}={vy:.6g}{fixed}" for vx, vy in zip(cells["x"], cells["y"])]
             out["heatmaps"][(metric, x, y)] = cells
     # Sobol' indices (Fig 7 C-D)
     for metric in ("tau_tot_s", "tau_max_s"):
