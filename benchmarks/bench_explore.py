@@ -16,7 +16,7 @@ close and the server has dropped them.
 Errors counted: a move whose result does not arrive within 30 s, a session that
 fails, an error message after a good value, no message after a bad one.
 Prints one summary and writes it as JSON (``--out``, default
-``benchmarks/bench_explore.json``).  Numbers measured here are in docs/explore.md.
+``results/bench_explore.json``).  Numbers measured here are in docs/explore.md.
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ def main(argv=None) -> int:
                     "settle wait (memory bounded: the second round ends where the first did)")
     ap.add_argument("--settle", type=float, default=40.0, help="s to wait after the sessions close before the "
                     "last memory sample (the server drops unused sessions after ~15-30 s)")
-    ap.add_argument("--out", default=str(Path(__file__).with_name("bench_explore.json")))
+    ap.add_argument("--out", default="results/bench_explore.json")
     args = ap.parse_args(argv)
 
     proc, port, log = start_server(args.overrides)
@@ -229,6 +229,7 @@ def main(argv=None) -> int:
         "load_average": Path("/proc/loadavg").read_text().split()[:3],
         "server_alive": alive, "http_status_after": status,
     }
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(summary, indent=1))
     r, lt = summary["rss_mb"], summary["latency_s"]
     maxes = ", ".join(f"{x['rss_max_mb']:.0f}" for x in rounds)
