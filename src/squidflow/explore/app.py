@@ -440,7 +440,11 @@ def make_server(explorer: Explorer, *, host: str = "127.0.0.1", port: int = 8050
             self.set_header("X-Content-Type-Options", "nosniff")
             self.finish(path.read_bytes())
 
-    origins = [host] + ([h for h in LOOPBACK if h != "::1"] if host in LOOPBACK else [])
+    origins = [host] + [h for h in LOOPBACK if h != "::1"]
+    if host in ("0.0.0.0", "::", ""):  # all interfaces: pages served under this machine's names
+        import socket
+
+        origins += [socket.gethostname(), socket.getfqdn()]
     kw = {"io_loop": io_loop} if io_loop is not None else {}
     server = Server(apps, address=host, port=port, allow_websocket_origin=origins, num_procs=1,
                     extra_patterns=[(r"/results/(.*)", ResultsFileHandler)], **kw)
