@@ -308,11 +308,15 @@ def test_live_view_slider_moves_resimulate(server, browser, cfg, explorer, tmp_p
     phase = DEEP.replace("return deep(document);", "return deep(document).textContent;")
     wait_for(lambda: "t = 0.00 s" not in browser.execute_script(phase, "#sf-phase"), 10)
     play.click()
+    t_model = "return Bokeh.documents[0].get_model_by_name('t').value"
+    paused = [browser.execute_script(t_model)]
+    wait_for(lambda: time.sleep(0.25) or paused.append(browser.execute_script(t_model)) or paused[-1] == paused[-2], 10)
     # the screenshot at 40 % of the run: trails visible
     T = browser.execute_script("return Bokeh.documents[0].get_model_by_name('t').end")
     t_shot = round(0.4 * T / cfg["transport.output_interval"]) * cfg["transport.output_interval"]
     browser.execute_script("Bokeh.documents[0].get_model_by_name('t').value = arguments[0]", t_shot)
     wait_for(lambda: f"t = {t_shot:.2f} s" in browser.execute_script(phase, "#sf-phase"), 10)
+    assert browser.execute_script(t_model) == t_shot
     time.sleep(0.3)
     shot = tmp_path / "explore.png"
     browser.save_screenshot(str(shot))
