@@ -79,6 +79,19 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: study.chunk_size)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in --out, reusing every verified finished chunk")
+    p.add_argument("--param", metavar="KEY=DIST:P1:P2", action="append", default=[], dest="params",
+                   help="a study parameter: any real-valued config key with a SALib distribution (unif, norm, "
+                        "truncnorm, lognorm, logunif, triang) and its parameters, options ,group=NAME ,mirror; "
+                        "KEY=fixed drops one of the four (repeatable; docs/study.md)")
+    p.add_argument("--method", choices=("sobol", "morris", "fast", "rbd-fast", "delta", "pawn"),
+                   help="sensitivity method, SALib's own sampler (default: study.method = sobol)")
+    p.add_argument("--dummy", action="store_true",
+                   help="add a parameter the model ignores: its indices are the floor for 'significant'")
+    p.add_argument("--allow-expensive", action="store_true",
+                   help="run even if the measured cost of new flow solves is above study.max_cost_s")
+    p.add_argument("--target-ci", type=float, metavar="W",
+                   help="sobol: double N (reusing finished sets) until every S1 and ST interval half-width < W")
+    p.add_argument("--n-max", type=int, metavar="N", help="--target-ci: largest N (default 8 x the start N)")
     from .study.analysis import POLICIES
 
     p = sub.add_parser("analyze", help=COMMANDS["analyze"], description=COMMANDS["analyze"])
@@ -147,7 +160,9 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 sweep_job(cfg, out, model=args.model, n_base=args.n_base, seed=args.seed,
                           chunk_size=args.chunk_size, executor=args.executor, workers=args.workers,
-                          scheduler=args.scheduler, resume=args.resume)
+                          scheduler=args.scheduler, resume=args.resume, params=args.params,
+                          method=args.method, dummy=args.dummy, allow_expensive=args.allow_expensive,
+                          target_ci=args.target_ci, n_max=args.n_max)
             except ConnectionError as exc:
                 print(f"squidflow sweep: error: {exc}", file=sys.stderr)
                 return 2

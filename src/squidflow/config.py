@@ -43,7 +43,7 @@ class ConfigError(ValueError):
 # --------------------------------------------------------------------------- schema
 @dataclass(frozen=True)
 class _Spec:
-    kind: str  # "float", "int", "bool", "choice", "pair"
+    kind: str  # "float", "int", "bool", "choice", "pair", "tables"
     lo: float | None = None
     hi: float | None = None
     lo_open: bool = False
@@ -55,6 +55,9 @@ class _Spec:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind == "bool":
             return "true or false"
+        if self.kind == "tables":
+            return ("a list of tables of strings, numbers, booleans or lists of numbers "
+                    "(e.g. [{key = \"metrics.zone_margin\", dist = \"unif\", params = [40, 90]}])")
         what = {"float": "a number", "int": "an integer", "pair": "a pair [x, y] of numbers"}[self.kind]
         bounds = []
         if self.lo is not None:
@@ -107,6 +110,25 @@ class _Spec:
                     raise bad()
                 out.append(float(v))
             return out
+        if self.kind == "tables":  # structure only; the study module checks the meaning
+            if not isinstance(value, (list, tuple)):
+                raise bad()
+            out_t = []
+            for entry in value:
+                if not isinstance(entry, Mapping) or not all(isinstance(k, str) for k in entry):
+                    raise bad()
+                row = {}
+                for k, v in entry.items():
+                    if isinstance(v, (list, tuple)):
+                        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+                            raise bad()
+                        row[k] = [float(x) for x in v]
+                    elif isinstance(v, (str, bool, int, float)):
+                        row[k] = v
+                    else:
+                        raise bad()
+                out_t.append(row)
+            return out_t
         raise AssertionError(self.kind)  # pragma: no cover - schema typo
 
 
@@ -209,6 +231,14 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "subset_fraction": _f(0.0, 1.0, lo_open=True),
         "heatmap_bins": _i(2, 1000),
         "quick_n_base": _i(1, 2**24),
+        "parameters": _Spec("tables"),
+        "method": _choice("sobol", "morris", "fast", "rbd-fast", "delta", "pawn"),
+        "n_samples": _i(1, 2**24),
+        "morris_trajectories": _i(2, 10**6),
+        "morris_levels": _i(2, 1000),
+        "fast_m": _i(1, 100),
+        "dummy": _BOOL,
+        "max_cost_s": _pos(),
     },
     "figures": {
         "grid_nx": _i(10, 4000),
@@ -306,6 +336,8 @@ def _toml_value(v: Any) -> str:
         return json.dumps(v)
     if isinstance(v, float):
         return repr(v)
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     return str(v)

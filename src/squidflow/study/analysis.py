@@ -124,7 +124,13 @@ def _check_problem(problem: Mapping[str, Any]) -> tuple[int, list[str]]:
     try:
         d = int(problem["num_vars"])
         names = [str(n) for n in problem["names"]]
-        bounds = np.asarray(problem["bounds"], dtype=float)
+        if "dists" in problem:  # SALib's distribution parameters: 2 to 4 numbers each (study/parameters.py)
+            rows = [np.asarray(b, dtype=float) for b in problem["bounds"]]
+            bounds = np.array([[0.0, 1.0]] * len(rows))
+            if any(r.ndim != 1 or not np.all(np.isfinite(r)) for r in rows):
+                raise ValueError("non-finite distribution parameters")
+        else:
+            bounds = np.asarray(problem["bounds"], dtype=float)
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"problem must have num_vars, names and bounds; got {dict(problem)!r} ({exc})") from None
     if d < 1 or len(names) != d or bounds.shape != (d, 2):
@@ -132,6 +138,13 @@ def _check_problem(problem: Mapping[str, Any]) -> tuple[int, list[str]]:
     if not np.all(np.isfinite(bounds)) or np.any(bounds[:, 1] <= bounds[:, 0]):
         raise ValueError(f"problem bounds must be finite [lo, hi] with lo < hi; got {bounds.tolist()}")
     return d, names
+
+
+def n_factors(problem: Mapping[str, Any]) -> int:
+    """D of the Saltelli layout: the number of parameters, or of groups if the problem has groups."""
+    if "groups" in problem:
+        return len(set(problem["groups"]))
+    return int(problem["num_vars"])
 
 
 def _n_base(n_rows: int, d: int) -> int:
@@ -165,7 +178,12 @@ def sobol_indices(Y: np.ndarray, problem: Mapping[str, Any], *, resamples: int, 
     """
     from SALib.analyze import sobol as salib_sobol
 
-    d, names = _check_problem(problem)
+    _, names = _check_problem(problem)
+    d = n_factors(problem)
+    if "groups" in problem:
+        from .methods import factor_names
+
+        names = factor_names(problem)
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 1:
         raise ValueError(f"Y must be one output, shape (N (2D + 2),); got shape {Y.shape}")
@@ -506,21 +524,27 @@ class Sweep:
     table: Any  # pandas.DataFrame
 
 
-def check_saltelli_layout(samples: np.ndarray, d: int) -> None:
+def check_saltelli_layout(samples: np.ndarray, d: int, groups: Sequence[str] | None = None) -> None:
     """Raise ValueError unless ``samples`` has SALib's second-order Saltelli layout.
 
     For each base row the block ``A, AB^(1..D), BA^(1..D), B`` must satisfy
     ``AB^(k) = A`` except column k, which is B's, and ``BA^(k) = B`` except
     column k, which is A's (see :func:`saltelli_blocks`).
     """
+    cols = samples.shape[1]
+    if groups is None:
+        members = [[k] for k in range(d)]
+    else:
+        order = list(dict.fromkeys(groups))
+        members = [[j for j, g in enumerate(groups) if g == name] for name in order]
     n = _n_base(samples.shape[0], d)
-    blocks = samples.reshape(n, 2 * d + 2, d)
+    blocks = samples.reshape(n, 2 * d + 2, cols)
     A, B = blocks[:, 0], blocks[:, -1]
     for k in range(d):
         ab = A.copy()
-        ab[:, k] = B[:, k]
+        ab[:, members[k]] = B[:, members[k]]
         ba = B.copy()
-        ba[:, k] = A[:, k]
+        ba[:, members[k]] = A[:, members[k]]
         if not (np.array_equal(blocks[:, 1 + k], ab) and np.array_equal(blocks[:, 1 + d + k], ba)):
             raise ValueError("samples.npy does not have the layout of SALib.sample.sobol.sample(..., "
                              f"calc_second_order=True) (rows AB/BA of parameter {k} do not match A and B)")
@@ -553,13 +577,17 @@ def load_sweep(directory: str | Path) -> Sweep:
     n = manifest["n_base"]
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"{paths['manifest.json']}: n_base must be a positive integer; got {n!r}")
-    n_sets = n * (2 * d + 2)
+    method = manifest.get("method", "sobol")
+    n_sets = n * (2 * n_factors(problem) + 2) if method == "sobol" else manifest.get("n_sets")
+    if not isinstance(n_sets, int):
+        raise ValueError(f"{paths['manifest.json']}: n_sets missing for method {method!r}")
     if "n_sets" in manifest and manifest["n_sets"] != n_sets:
         raise ValueError(f"{paths['manifest.json']}: n_sets = {manifest['n_sets']!r} but n_base (2D + 2) = {n_sets}")
     samples = np.load(paths["samples.npy"], allow_pickle=False)
     if samples.shape != (n_sets, d):
         raise ValueError(f"{paths['samples.npy']} has shape {samples.shape}; the manifest says ({n_sets}, {d})")
-    check_saltelli_layout(samples, d)
+    if method == "sobol":
+        check_saltelli_layout(samples, n_factors(problem), problem.get("groups"))
     table = pd.read_parquet(paths["results.parquet"])
     return Sweep(directory=directory, manifest=manifest, problem=problem, names=names, outputs=outputs,
                  n_base=n, samples=samples, table=table)
@@ -609,7 +637,10 @@ def analyze_job(directory: str | Path, *, policy: str = "refuse", config: Config
     confidence = cfg["study.confidence"]
     seed = cfg["study.analysis_seed"]
     fraction = cfg["study.subset_fraction"]
-    d = len(sweep.names)
+    method = sweep.manifest.get("method", "sobol")
+    if method != "sobol":
+        return _analyze_method(sweep, cfg, policy, method)
+    d = n_factors(sweep.problem)
 
     rows = row_status(sweep.table, sweep.samples, sweep.names, sweep.outputs)
     Y, n_used, policy_meta = apply_policy(rows, d, policy)
@@ -649,6 +680,8 @@ def analyze_job(directory: str | Path, *, policy: str = "refuse", config: Config
     out_dir = sweep.directory
     sobol_path = out_dir / "sobol.json"
     _write_json(sobol_path, {**result, "meta": meta})
+    _write_indices(out_dir, "sobol", sweep, {m: {k: result[m][k] for k in ("ST", "S1", "S1_conf", "ST_conf")}
+                                             for m in sweep.outputs}, meta)
 
     subsets_path = None
     if {"U_B", "omega"} <= set(sweep.names):
@@ -684,9 +717,71 @@ def analyze_job(directory: str | Path, *, policy: str = "refuse", config: Config
     }
 
 
+def _write_indices(out_dir: Path, method: str, sweep: "Sweep", metrics: dict, meta: dict) -> Path:
+    from .methods import INDICES, factor_names
+    from .sampling import METHODS
+
+    path = out_dir / "indices.json"
+    keep = ("model", "preset", "config_hash", "sample_seed", "n_base", "n_base_used", "n_rows", "policy",
+            "resamples", "confidence", "seed", "significance", "salib_version", "constant_metrics")
+    _write_json(path, {"method": method, "names": factor_names(sweep.problem), "indices": list(INDICES[method]),
+                       "metrics": metrics,
+                       "meta": {**{k: meta[k] for k in keep if k in meta}, "parameters": sweep.names,
+                                "sampler": METHODS[method][0], "analyser": METHODS[method][1],
+                                "n_meaning": METHODS[method][2],
+                                "conf_meaning": "half-width of SALib's bootstrap interval at 'confidence'"}})
+    return path
+
+
+def _analyze_method(sweep: "Sweep", cfg: Config, policy: str, method: str) -> dict[str, Any]:
+    """Morris, eFAST, RBD-FAST, delta, PAWN: ``DIR/indices.json`` (shape in :mod:`squidflow.study.methods`)."""
+    from .methods import method_indices
+
+    if policy == "drop-groups":
+        raise ValueError(f"--policy drop-groups applies to the Saltelli layout of sobol; method is {method!r}")
+    rows = row_status(sweep.table, sweep.samples, sweep.names, sweep.outputs)
+    Y = rows.Y.copy()
+    bad = rows.bad
+    policy_meta = {"policy": policy, "missing_rows": int(rows.missing.sum()), "failed_rows": int(rows.failed.sum())}
+    if bad.any():
+        if policy == "refuse":
+            raise _policy_error(rows, 1)
+        Y[bad] = rows.Y[~bad].mean(axis=0)
+        policy_meta["imputed_rows"] = int(bad.sum())
+    opts = sweep.manifest.get("method_options") or {}
+    settings = dict(resamples=cfg["study.bootstrap_resamples"], confidence=cfg["study.confidence"],
+                    seed=cfg["study.analysis_seed"], levels=opts.get("levels", cfg["study.morris_levels"]),
+                    fast_m=opts.get("fast_m", cfg["study.fast_m"]))
+    metrics = {m: method_indices(method, sweep.problem, sweep.samples, Y[:, i], **settings)
+               for i, m in enumerate(sweep.outputs)}
+    meta: dict[str, Any] = {"model": sweep.manifest["model"], "preset": sweep.manifest.get("preset"),
+                            "config_hash": sweep.manifest.get("config_hash"),
+                            "sample_seed": sweep.manifest.get("seed"), "n_base": sweep.n_base,
+                            "n_rows": int(Y.shape[0]), **policy_meta, **settings,
+                            "significance": cfg["study.significance"], "salib_version": _version("SALib"),
+                            "constant_metrics": [m for i, m in enumerate(sweep.outputs) if np.ptp(Y[:, i]) == 0]}
+    path = _write_indices(sweep.directory, method, sweep, metrics, meta)
+    return {"sobol": None, "indices_file": path, "subsets": None, "meta": {**meta, "method": method,
+            "names": sweep.names}, "indices": metrics}
+
+
 def summary_text(summary: Mapping[str, Any]) -> str:
     """A few lines describing an :func:`analyze_job` result, for the command line."""
     meta = summary["meta"]
+    if meta.get("method", "sobol") != "sobol":
+        lines = [f"analyze: {meta['model']}, method {meta['method']}, N = {meta['n_base']} ({meta['n_rows']} rows)"]
+        for metric, ind in summary["indices"].items():
+            lines.append(f"analyze: {metric}:")
+            from .methods import INDICES, factor_names
+
+            keys = INDICES[meta["method"]]
+            names = list(dict.fromkeys(meta["names"])) if len(ind[keys[0]]) == len(meta["names"]) else \
+                [f"factor {j}" for j in range(len(ind[keys[0]]))]
+            for j, name in enumerate(names):
+                vals = "  ".join(f"{k} {'   -   ' if ind[k][j] is None else f'{ind[k][j]:7.3g}'}" for k in keys)
+                lines.append(f"  {name:>32}  {vals}")
+        lines.append(f"analyze: wrote {summary['indices_file']}")
+        return "\n".join(lines)
     lines = [f"analyze: {meta['model']}, N = {meta['n_base_used']} of {meta['n_base']} base samples "
              f"({meta['n_rows']} rows), policy {meta['policy']}, {meta['resamples']} resamples at "
              f"{meta['confidence']:g}"]

@@ -125,13 +125,20 @@ class IshigamiModel(Model):
     bounds = [[-math.pi, math.pi]] * 3
     outputs = ("Y",)
 
-    def __init__(self, delay_s: float = 0.0):
+    def __init__(self, delay_s: float = 0.0, dummy: bool = False):
         if not (isinstance(delay_s, (int, float)) and math.isfinite(delay_s) and delay_s >= 0):
             raise ValueError(f"IshigamiModel: delay_s must be a number >= 0; got {delay_s!r}")
         self.delay_s = float(delay_s)
+        self.dummy = bool(dummy)
+        if self.dummy:  # a fourth input the function ignores (a significance floor, MODEL.md §12)
+            self.names = ("x1", "x2", "x3", "dummy")
+            self.bounds = [[-math.pi, math.pi]] * 3 + [[0.0, 1.0]]
 
     def spec(self) -> dict[str, Any]:
-        return {"name": self.name, "delay_s": self.delay_s}
+        out = {"name": self.name, "delay_s": self.delay_s}
+        if self.dummy:
+            out["dummy"] = True
+        return out
 
     def evaluate(self, X) -> dict[str, Any]:
         from SALib.test_functions import Ishigami
@@ -140,7 +147,7 @@ class IshigamiModel(Model):
         arr = self._check_X(X)
         if self.delay_s:
             time.sleep(self.delay_s)
-        y = Ishigami.evaluate(arr)
+        y = Ishigami.evaluate(np.ascontiguousarray(arr[:, :3]))
         n = len(arr)
         return {"Y": np.asarray(y, dtype=np.float64), "status": np.zeros(n, dtype=np.int64),
                 "message": [""] * n, "seconds": np.full(n, (time.perf_counter() - t0) / max(n, 1))}
@@ -164,38 +171,50 @@ def _flow_and_evaluator(cfg: Config):
 
 
 class SquidModel(Model):
-    """The bacterial transport model: parameters U_B, ω, U_C, Y0 → τ_tot, τ_max (MODEL.md §5–6).
+    """The bacterial transport model: study-table parameters → τ_tot, τ_max (MODEL.md §5–6, §12).
 
     Parameters
     ----------
-    cfg : the resolved Config; the bounds are its ``study.<name>_range`` values
-        and everything else (geometry, transport, metrics) is taken from it.
+    cfg : the resolved Config; the parameters are its study table
+        (:func:`squidflow.study.parameters.study_table`: the four §6 parameters
+        U_B, ω, U_C, Y0 on ``study.<name>_range`` plus the entries of
+        ``study.parameters``); everything else is taken from it.
 
     Notes
     -----
-    :meth:`evaluate` runs :func:`squidflow.transport.simulate_batch` on all rows
-    at once; its results do not depend on the batch split, so a chunked sweep
-    equals one big batch.  If the batch raises (e.g. a start point of some Y0
-    lies outside the cavity), the rows are run one at a time so that only the
-    offending sets fail (status :data:`STATUS_ERROR`, the error as message).
-    ``seconds`` is the batch wall time divided evenly over its rows (the sets
-    are integrated together, so per-set times are not measured).
+    With the default table, :meth:`evaluate` runs
+    :func:`squidflow.transport.simulate_batch` on all rows at once; its results
+    do not depend on the batch split, so a chunked sweep equals one big batch.
+    Parameters that are other config keys are applied as config overrides:
+    the rows are grouped by their override values and each group is one batch
+    (a continuous parameter makes every row its own group).  Rows whose
+    geometry, slip or discretisation differ from the config's use a one-off
+    flow (:func:`squidflow.study.flows.oneoff_flow`, solved by the driver
+    before the sweep and read from the cache) with the ``direct`` evaluator.
+    If a batch raises (e.g. a start point of some Y0 lies outside the cavity),
+    its rows are run one at a time so that only the offending sets fail
+    (status :data:`STATUS_ERROR`, the error as message).  ``seconds`` is the
+    batch wall time divided evenly over its rows.
     """
 
     name = "squid"
-    names = PARAMETERS  # U_B, omega, U_C, Y0: the column order simulate_batch expects
     outputs = ("tau_tot_s", "tau_max_s")
     extras = ("n_steps", "horizon_s")
 
     def __init__(self, cfg: Config):
+        from .parameters import study_table
+
         if not isinstance(cfg, Config):
             raise TypeError(f"SquidModel: cfg must be a squidflow Config; got {type(cfg).__name__}")
         self.config = cfg
-        self.bounds = [cfg[f"study.{n}_range"] for n in self.names]
-        for n, (lo, hi) in zip(self.names, self.bounds):
-            if not lo < hi:
-                raise ValueError(f"config key 'study.{n}_range': bad value {[lo, hi]!r}; allowed: [lo, hi] "
-                                 f"with lo < hi")
+        self.table = study_table(cfg)
+        self.names = self.table.names
+        self.bounds = [p.salib_bounds() for p in self.table.parameters]
+        self._batch_cols = [self.names.index(n) if n in self.names else None for n in PARAMETERS]
+        self._cfgs: dict[tuple, Config] = {}
+
+    def problem(self) -> dict[str, Any]:
+        return self.table.problem()
 
     def spec(self) -> dict[str, Any]:
         cfg = self.config
@@ -207,34 +226,87 @@ class SquidModel(Model):
     def release(self) -> None:
         _FLOWS.pop(self.config.hash(), None)
 
-    def evaluate(self, X) -> dict[str, Any]:
+    def batch_params(self, arr: np.ndarray) -> np.ndarray:
+        """The (n, 4) U_B, omega, U_C, Y0 columns of ``simulate_batch`` (nominal where not sampled)."""
+        P = np.empty((len(arr), 4))
+        for j, (name, col) in enumerate(zip(PARAMETERS, self._batch_cols)):
+            P[:, j] = arr[:, col] if col is not None else self.config[f"nominal.{name}"]
+        return P
+
+    def _run(self, cfg: Config, P: np.ndarray, rows: np.ndarray, out: dict[str, Any], flow, ev) -> None:
         from ..transport import TransportError
         from ..transport.batch import simulate_batch
 
-        t0 = time.perf_counter()
-        arr = self._check_X(X)
-        n = len(arr)
-        flow, ev = _flow_and_evaluator(self.config)
-        out = {"tau_tot_s": np.full(n, np.nan), "tau_max_s": np.full(n, np.nan),
-               "n_steps": np.zeros(n, dtype=np.int64), "horizon_s": np.full(n, np.nan),
-               "status": np.zeros(n, dtype=np.int64), "message": [""] * n}
         errors = (ValueError, TransportError, ArithmeticError)
         try:
-            batches = [(np.arange(n), simulate_batch(self.config, arr, flow=flow, evaluator=ev))]
+            batches = [(rows, simulate_batch(cfg, P[rows], flow=flow, evaluator=ev))]
         except errors:
             batches = []
-            for r in range(n):
+            for r in rows:
                 try:
-                    batches.append((np.array([r]), simulate_batch(self.config, arr[r:r + 1], flow=flow,
-                                                                  evaluator=ev)))
+                    batches.append((np.array([r]), simulate_batch(cfg, P[r:r + 1], flow=flow, evaluator=ev)))
                 except errors as exc:
                     out["status"][r] = STATUS_ERROR
                     out["message"][r] = f"{type(exc).__name__}: {exc}"
-        for rows, res in batches:
+        for rr, res in batches:
             for col in ("tau_tot_s", "tau_max_s", "n_steps", "horizon_s", "status"):
-                out[col][rows] = getattr(res, col)
-            for r, msg in zip(rows, res.message):
+                out[col][rr] = getattr(res, col)
+            for r, msg in zip(rr, res.message):
                 out["message"][r] = msg
+
+    def _group_config(self, over: dict[str, float]) -> Config:
+        key = tuple(sorted(over.items()))
+        if key not in self._cfgs:
+            if len(self._cfgs) > 4096:
+                self._cfgs.clear()
+            self._cfgs[key] = self.config.with_overrides(over)
+        return self._cfgs[key]
+
+    def evaluate(self, X) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        arr = self._check_X(X)
+        n = len(arr)
+        P = self.batch_params(arr)
+        out = {"tau_tot_s": np.full(n, np.nan), "tau_max_s": np.full(n, np.nan),
+               "n_steps": np.zeros(n, dtype=np.int64), "horizon_s": np.full(n, np.nan),
+               "status": np.zeros(n, dtype=np.int64), "message": [""] * n}
+        kinds = self.table.kinds()
+        if not kinds["cheap"] and not kinds["flow"]:
+            flow, ev = _flow_and_evaluator(self.config)
+            self._run(self.config, P, np.arange(n), out, flow, ev)
+        else:
+            groups: dict[tuple, list[int]] = {}
+            overs: dict[tuple, dict[str, float]] = {}
+            for r in range(n):
+                over = self.table.overrides(arr[r])
+                key = tuple(sorted(over.items()))
+                groups.setdefault(key, []).append(r)
+                overs[key] = over
+            base_geo = self.config.geometry_hash()
+            for key, rows in groups.items():
+                rows_a = np.asarray(rows)
+                try:
+                    cfg = self._group_config(overs[key])
+                except ValueError as exc:
+                    out["status"][rows_a] = STATUS_ERROR
+                    for r in rows:
+                        out["message"][r] = f"{type(exc).__name__}: {exc}"
+                    continue
+                if cfg.geometry_hash() == base_geo:
+                    flow, ev = _flow_and_evaluator(self.config)
+                else:
+                    from ..fields import make_evaluator
+                    from .flows import oneoff_flow
+
+                    try:
+                        flow = oneoff_flow(cfg, self.config)
+                    except ValueError as exc:  # an invalid geometry (check_table tests the corners)
+                        out["status"][rows_a] = STATUS_ERROR
+                        for r in rows:
+                            out["message"][r] = f"{type(exc).__name__}: {exc}"
+                        continue
+                    ev = make_evaluator("direct", flow, cfg)
+                self._run(cfg, P, rows_a, out, flow, ev)
         out["seconds"] = np.full(n, (time.perf_counter() - t0) / max(n, 1))
         return out
 
@@ -250,7 +322,7 @@ def _squid_from_spec(spec: Mapping[str, Any]) -> SquidModel:
 
 
 def _ishigami_from_spec(spec: Mapping[str, Any]) -> IshigamiModel:
-    return IshigamiModel(delay_s=spec.get("delay_s", 0.0))
+    return IshigamiModel(delay_s=spec.get("delay_s", 0.0), dummy=spec.get("dummy", False))
 
 
 #: Model name -> constructor from a spec dict.
@@ -284,7 +356,7 @@ def make_model(name: str, cfg: Config) -> Model:
     if name == "squid":
         return SquidModel(cfg)
     if name == "ishigami":
-        return IshigamiModel()
+        return IshigamiModel(dummy=cfg["study.dummy"])
     if name == "ishigami-slow":
-        return IshigamiModel(delay_s=0.5)
+        return IshigamiModel(delay_s=0.5, dummy=cfg["study.dummy"])
     raise ValueError(f"--model: unknown model {name!r}; allowed: {', '.join(repr(m) for m in CLI_MODELS[:2])}")

@@ -63,7 +63,7 @@ from ..cache import _atomic_write
 from ..config import Config
 from .executors import EXECUTORS, InProcessExecutor, make_executor
 from .models import STATUS_NONFINITE, Model, make_model
-from .sampling import check_n_base, check_seed, saltelli_sample
+from .sampling import METHODS, check_method, check_n, check_n_base, check_seed, method_sample, saltelli_sample
 
 __all__ = ["FORMAT_VERSION", "IDENTITY_KEYS", "chunk_path", "read_results", "run_sweep", "sweep_job"]
 
@@ -71,7 +71,10 @@ __all__ = ["FORMAT_VERSION", "IDENTITY_KEYS", "chunk_path", "read_results", "run
 FORMAT_VERSION = 1
 
 #: Manifest keys that must match for ``resume``.
-IDENTITY_KEYS = ("model", "outputs", "problem", "preset", "config_hash", "n_base", "seed", "chunk_size")
+IDENTITY_KEYS = ("model", "outputs", "problem", "preset", "config_hash", "n_base", "seed", "chunk_size", "method")
+
+#: Values of identity keys in folders written before the key existed.
+_IDENTITY_DEFAULTS = {"method": "sobol"}
 
 _VERSIONED = ("squidflow", "numpy", "scipy", "numba", "SALib", "pandas", "pyarrow", "dask", "distributed")
 
@@ -244,11 +247,12 @@ def read_results(out_dir: str | Path):
 
 
 # --------------------------------------------------------------------------- manifest
-def _identity(model: Model, cfg: Config | None, n_base: int, seed: int, chunk_size: int) -> dict[str, Any]:
+def _identity(model: Model, cfg: Config | None, n_base: int, seed: int, chunk_size: int,
+              method: str = "sobol") -> dict[str, Any]:
     return {"model": model.name, "outputs": list(model.outputs), "problem": model.problem(),
             "preset": cfg.preset if cfg is not None else None,
             "config_hash": cfg.hash() if cfg is not None else None,
-            "n_base": n_base, "seed": seed, "chunk_size": chunk_size}
+            "n_base": n_base, "seed": seed, "chunk_size": chunk_size, "method": method}
 
 
 def _short(key: str, value: Any) -> str:
@@ -270,8 +274,9 @@ def _config_differences(old: dict | None, new: dict | None) -> list[str]:
 
 
 def _check_resume(out: Path, manifest: dict, identity: dict, cfg: Config | None) -> None:
-    bad = [f"{k}: {_short(k, manifest.get(k))} in the folder, {_short(k, identity[k])} in this run"
-           for k in IDENTITY_KEYS if manifest.get(k) != identity[k]]
+    bad = [f"{k}: {_short(k, manifest.get(k, _IDENTITY_DEFAULTS.get(k)))} in the folder, "
+           f"{_short(k, identity[k])} in this run"
+           for k in IDENTITY_KEYS if manifest.get(k, _IDENTITY_DEFAULTS.get(k)) != identity[k]]
     if manifest.get("format") != FORMAT_VERSION:
         bad.insert(0, f"format: {manifest.get('format')!r} in the folder, {FORMAT_VERSION} in this version")
     if not bad:
@@ -317,6 +322,32 @@ def _load_samples(out: Path, manifest: dict) -> np.ndarray:
     return np.load(io.BytesIO(data), allow_pickle=False)
 
 
+# --------------------------------------------------------------------------- flow-changing parameters
+def _prepare_flows(model: Model, cfg: Config | None, samples: np.ndarray, say, allow_expensive: bool,
+                   max_cost_s: float | None, workers: int | None) -> None:
+    """Plan, cost and solve the one-off flows of a model with flow-changing parameters (MODEL.md §12)."""
+    table = getattr(model, "table", None)
+    if table is None or cfg is None or not table.kinds()["flow"]:
+        return
+    from .executors import available_cores
+    from .flows import describe_cost, estimate_cost, plan_flows, prepare_flows
+
+    plan = plan_flows(cfg, table, samples)
+    say(f"flow-changing parameters {', '.join(table.kinds()['flow'])}: {len(plan.flows)} distinct flows "
+        f"({len(plan.matrices)} distinct matrices), {plan.n_oneoff_sets} of {len(samples)} sets on them; "
+        f"measuring the cost on the first flow")
+    est = estimate_cost(cfg, plan)
+    k = workers or available_cores()
+    say("cost: " + describe_cost(est, k))
+    limit = max_cost_s if max_cost_s is not None else cfg["study.max_cost_s"]
+    if est["seconds"] > limit and not allow_expensive:
+        raise ValueError(f"the estimated cost of the new flow solves and sets, {est['seconds']:.0f} CPU s, is above "
+                         f"study.max_cost_s = {limit:g} s; run with --allow-expensive, reduce N or the "
+                         f"flow-changing parameters, or raise study.max_cost_s")
+    res = prepare_flows(cfg, plan, say)
+    say(f"flows: {res['flows']} one-off flows solved or found in the cache in {res['seconds']:.0f} s")
+
+
 # --------------------------------------------------------------------------- the sweep
 def run_sweep(
     model: Model,
@@ -332,6 +363,10 @@ def run_sweep(
     progress: bool = True,
     config: Config | None = None,
     log: Callable[[str], None] | None = None,
+    method: str = "sobol",
+    method_options: dict[str, int] | None = None,
+    allow_expensive: bool = False,
+    max_cost_s: float | None = None,
 ) -> Path:
     """Run (or resume) a Saltelli sweep of ``model`` into ``out_dir``; returns ``out_dir/results.parquet``.
 
@@ -350,6 +385,14 @@ def run_sweep(
     config : the resolved config to record (hash, preset, ``config.toml``);
         default ``model.config`` (None for the Ishigami model)
     log : callable for one-line messages (default: stderr when ``progress``)
+    method : ``study.method``: sobol (Saltelli sample, the default), morris, fast,
+        rbd-fast, delta or pawn, each with SALib's own sampler
+        (:data:`~squidflow.study.sampling.METHODS`); ``n_base`` is that method's N
+    method_options : ``{"levels": p, "fast_m": M}`` for morris and fast
+    allow_expensive, max_cost_s : a model with flow-changing parameters has its
+        distinct flows solved before any set runs; the measured cost estimate is
+        logged and the sweep refused if it exceeds ``max_cost_s`` CPU seconds
+        unless ``allow_expensive``
 
     Raises
     ------
@@ -363,7 +406,10 @@ def run_sweep(
     t0 = time.perf_counter()
     say = log if log is not None else ((lambda msg: print(f"[squidflow] sweep: {msg}", file=sys.stderr, flush=True))
                                        if progress else (lambda msg: None))
-    n_base, seed, chunk_size = check_n_base(n_base), check_seed(seed), _check_chunk_size(chunk_size)
+    opts = {"levels": 4, "fast_m": 4, **(method_options or {})}
+    check_method(method, model.problem())
+    n_base, seed, chunk_size = check_n(method, n_base, opts["fast_m"]), check_seed(seed), \
+        _check_chunk_size(chunk_size)
     if executor not in EXECUTORS:
         raise ValueError(f"--executor: unknown executor {executor!r}; allowed: {', '.join(map(repr, EXECUTORS))}")
     ex = make_executor(executor, workers=workers, scheduler=scheduler, log=say)  # validates; starts nothing yet
@@ -371,7 +417,7 @@ def run_sweep(
         say(f"--workers {workers} is ignored with --scheduler (the scheduler's workers do the work)")
     cfg = config if config is not None else model.config
     out = Path(out_dir)
-    identity = _identity(model, cfg, n_base, seed, chunk_size)
+    identity = _identity(model, cfg, n_base, seed, chunk_size, method)
     columns = _columns(model)
 
     if resume:
@@ -383,12 +429,16 @@ def run_sweep(
     elif (out / "results.parquet").exists() or any((out / "chunks").glob("chunk-*")):
         raise ValueError(f"{out} holds sweep results but no manifest.json, so they cannot be checked; "
                          f"remove them or choose another --out")
+    fresh_samples = None if resume else method_sample(method, identity["problem"], n_base, seed, **opts)
+    if fresh_samples is not None:
+        _prepare_flows(model, cfg, fresh_samples, say, allow_expensive, max_cost_s, workers)
     out.mkdir(parents=True, exist_ok=True)
     with _folder_lock(out):
         if resume:
             samples = _load_samples(out, manifest)
+            _prepare_flows(model, cfg, samples, say, allow_expensive, max_cost_s, workers)
         else:
-            samples = saltelli_sample(identity["problem"], n_base, seed)
+            samples = fresh_samples
             digest = _save_samples(out / "samples.npy", samples)
             if cfg is not None:
                 cfg.write(out)
@@ -396,8 +446,8 @@ def run_sweep(
                 "format": FORMAT_VERSION, **identity,
                 "n_sets": len(samples), "n_chunks": math.ceil(len(samples) / chunk_size),
                 "columns": columns,
-                "sampler": "SALib.sample.sobol.sample(problem, n_base, calc_second_order=True, scramble=True, "
-                           "seed=seed)",
+                "sampler": METHODS[method][0].replace("(problem, N", "(problem, n_base"),
+                "method_options": opts if method in ("morris", "fast") else {},
                 "samples": {"file": "samples.npy", "shape": list(samples.shape), "sha256": digest},
                 "config": cfg.to_dict() if cfg is not None else None,
                 "versions": _versions(), "git": _git_revision(), "created": _now(), "runs": [],
@@ -405,7 +455,7 @@ def run_sweep(
             _write_manifest(out, manifest)  # last: from now on the folder is a sweep
         n = len(samples)
         n_chunks = math.ceil(n / chunk_size)
-        say(f"{n} sets ({n_base} base samples x {2 * len(model.names) + 2}), {n_chunks} chunks of up to "
+        say(f"{n} sets ({method}, N = {n_base}: {METHODS[method][2]}), {n_chunks} chunks of up to "
             f"{chunk_size}; model {model.name!r}; folder {out}")
 
         # ---- which chunks are done
@@ -484,6 +534,42 @@ def run_sweep(
 
 
 # --------------------------------------------------------------------------- the command
+def _method_n_key(method: str) -> str:
+    return {"sobol": "study.n_base", "morris": "study.morris_trajectories"}.get(method, "study.n_samples")
+
+
+def study_config(cfg: Config, *, params: list | None = None, method: str | None = None,
+                 n_base: int | None = None, seed: int | None = None, chunk_size: int | None = None,
+                 dummy: bool = False) -> Config:
+    """``cfg`` with the command-line study settings written into it (so config.toml records them).
+
+    ``params``: ``--param`` strings or entry dicts, appended to ``study.parameters``;
+    ``n_base`` goes to the method's N key (``study.n_base``, ``study.morris_trajectories``
+    or ``study.n_samples``).
+    """
+    from .parameters import parse_param
+
+    over: dict[str, Any] = {}
+    if method is not None:
+        over["study.method"] = method
+    m = method or cfg["study.method"]
+    if params:
+        entries = [parse_param(p) if isinstance(p, str) else dict(p) for p in params]
+        over["study.parameters"] = [*cfg["study.parameters"], *entries]
+    if dummy:
+        over["study.dummy"] = True
+    if seed is not None:
+        check_seed(seed)
+        over["study.seed"] = seed
+    if chunk_size is not None:
+        _check_chunk_size(chunk_size)
+        over["study.chunk_size"] = chunk_size
+    if n_base is not None:
+        check_n(m, n_base, cfg["study.fast_m"])
+        over[_method_n_key(m)] = n_base
+    return cfg.with_overrides(over) if over else cfg
+
+
 def sweep_job(
     cfg: Config,
     out_dir: str | Path,
@@ -497,27 +583,58 @@ def sweep_job(
     scheduler: str | None = None,
     resume: bool = False,
     verbose: bool = True,
+    params: list | None = None,
+    method: str | None = None,
+    dummy: bool = False,
+    allow_expensive: bool = False,
+    target_ci: float | None = None,
+    n_max: int | None = None,
 ) -> dict[str, Any]:
     """``squidflow sweep``: run (or resume) the sweep of ``model`` with the settings of ``cfg``.
 
     ``n_base``, ``seed`` and ``chunk_size`` default to the config's
-    ``study.n_base``, ``study.seed`` and ``study.chunk_size``; given values
-    override them *in the config* so that ``config.toml`` and the manifest
-    record the values actually used.  Returns a summary (``results``,
-    ``n_sets``, ``n_failed``, ``seconds``, ``chunks_run``, ``chunks_reused``, ``sets_run``)
-    and, if ``verbose``, prints it as one line.
+    ``study.n_base`` (the method's N key), ``study.seed`` and ``study.chunk_size``;
+    given values, ``params`` (``--param``), ``method`` and ``dummy`` override them
+    *in the config* so that ``config.toml`` and the manifest record the values
+    actually used.  The study table is checked against the model
+    (:func:`~squidflow.study.parameters.check_table`) before anything runs.
+
+    ``target_ci`` (Sobol' only): the stopping rule of
+    :func:`squidflow.study.convergence.run_to_target`: double N, reusing every
+    finished set, until every S1 and ST interval half-width is below
+    ``target_ci`` or N reaches ``n_max``.
+
+    Returns a summary (``results``, ``n_sets``, ``n_failed``, ``seconds``,
+    ``chunks_run``, ``chunks_reused``, ``sets_run``) and, if ``verbose``,
+    prints it as one line.
     """
-    given = {"n_base": n_base, "seed": seed, "chunk_size": chunk_size}
-    for key, check in (("n_base", check_n_base), ("seed", check_seed), ("chunk_size", _check_chunk_size)):
-        if given[key] is not None:
-            check(given[key])
-    overrides = {f"study.{k}": v for k, v in given.items() if v is not None}
-    cfg = cfg.with_overrides(overrides) if overrides else cfg
+    cfg = study_config(cfg, params=params, method=method, n_base=n_base, seed=seed, chunk_size=chunk_size,
+                       dummy=dummy)
     the_model = make_model(model, cfg)
+    table = getattr(the_model, "table", None)
+    if table is not None:
+        from .parameters import check_table
+
+        check_table(cfg, table)
+        if verbose and not table.default:
+            for p in table.parameters:
+                print(f"[squidflow] sweep: parameter {p.describe()}", file=sys.stderr)
+    m = cfg["study.method"]
+    opts = {"levels": cfg["study.morris_levels"], "fast_m": cfg["study.fast_m"]}
     t0 = time.perf_counter()
-    path = run_sweep(the_model, out_dir, n_base=cfg["study.n_base"], seed=cfg["study.seed"],
-                     chunk_size=cfg["study.chunk_size"], executor=executor, workers=workers, scheduler=scheduler,
-                     resume=resume, progress=verbose, config=cfg)
+    if target_ci is not None:
+        from .convergence import run_to_target
+
+        if m != "sobol":
+            raise ValueError(f"--target-ci: the stopping rule is for Sobol' indices; study.method is {m!r}")
+        path = run_to_target(the_model, out_dir, cfg=cfg, target=target_ci, n_max=n_max, executor=executor,
+                             workers=workers, scheduler=scheduler, resume=resume, progress=verbose,
+                             allow_expensive=allow_expensive)
+    else:
+        path = run_sweep(the_model, out_dir, n_base=cfg[_method_n_key(m)], seed=cfg["study.seed"],
+                         chunk_size=cfg["study.chunk_size"], executor=executor, workers=workers,
+                         scheduler=scheduler, resume=resume, progress=verbose, config=cfg, method=m,
+                         method_options=opts, allow_expensive=allow_expensive)
     seconds = time.perf_counter() - t0
     manifest = json.loads((Path(out_dir) / "manifest.json").read_text())
     run = manifest["runs"][-1]

@@ -1,0 +1,240 @@
+"""Flows of studies whose parameters change the geometry, slip or discretisation (MODEL.md §12).
+
+The §6 parameters leave the two basis fields unchanged, so a whole study needs
+one flow.  ``geometry.*``, ``cilia.*`` and ``discretisation.*`` parameters do
+not: every distinct value of those keys is a new flow.  This module
+
+* groups the sets of a sample by distinct flow (:func:`plan_flows`), and the
+  flows by distinct system matrix: a ``cilia.*`` change (slip zero angles)
+  leaves the matrix unchanged, so its flows share one LU factorisation and
+  cost two back-substitutions each; a ``geometry.*`` or ``discretisation.*``
+  change needs a new factorisation;
+* solves each distinct flow once, in the driver, before any set runs
+  (:func:`prepare_flows`), and caches only its two basis force sets on disk
+  (``~/.cache/squidflow/study-flow/<geometry hash>``, ~100 kB; the 400 MB LU of
+  a one-off geometry is not kept);
+* measures the cost on the first flow (one factorisation, one back-solve, one
+  nominal set with the exact evaluator) and estimates the study's cost before
+  running it (:func:`estimate_cost`).
+
+One-off flows use the ``direct`` evaluator (the exact regularised-Stokeslet
+sum; no accuracy gate to pass).  The ``grid`` evaluator costs a build of
+minutes per flow (measured: 242 s for the paper geometry on one loaded core)
+against ~2 s per set for ``direct``, so it pays only beyond ~100 sets per
+flow, which a study with a continuous flow parameter never has (every set has
+its own flow) and a Morris screening has not either (a few sets per flow).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..cache import ArrayCache
+from ..config import Config
+
+__all__ = ["FlowPlan", "estimate_cost", "matrix_key", "oneoff_flow", "plan_flows", "prepare_flows"]
+
+#: Cache kind of the one-off basis solves.
+CACHE_KIND = "study-flow"
+
+_FAC: dict[str, Any] = {}  # matrix key -> Factorisation (at most one kept: each is ~400 MB)
+
+
+def matrix_key(cfg: Config) -> str:
+    """Hash of what determines the system matrix: geometry and discretisation (not the slip)."""
+    return cfg.hash(("geometry", "discretisation"))
+
+
+def _factorisation(cfg: Config, geom, base: Config | None):
+    """The LU of ``cfg``'s matrix: the cached one of ``base`` if the matrix is the same, else a new one."""
+    from .. import mrs
+    from ..cavity.flow import build_flow
+
+    key = matrix_key(cfg)
+    if key in _FAC:
+        return _FAC[key]
+    if base is not None and matrix_key(base) == key:
+        fac = build_flow(base).factorisation  # the preset's cached LU
+    else:
+        disc = cfg.section("discretisation")
+        fac = mrs.factorise(geom.points, geom.eps, blob=disc["blob"], free=disc["free"])
+    _FAC.clear()
+    _FAC[key] = fac
+    return fac
+
+
+def oneoff_flow(cfg: Config, base: Config | None = None, *, timings: dict | None = None):
+    """The CavityFlow of ``cfg`` from the basis cache, or solved now (and cached).
+
+    ``timings`` (a dict) receives ``factorise_s`` and ``solve_s`` when something is computed.
+    """
+    from ..cavity import boundary
+    from ..cavity.flow import CavityFlow, _solution
+    from ..cavity.geometry import build_geometry
+
+    geom = build_geometry(cfg)
+    b_c = boundary.cilia_boundary(geom, cfg["cilia.slip_offset"])
+    b_b = boundary.inlet_boundary(geom)
+    key = cfg.geometry_hash()
+    store = ArrayCache(CACHE_KIND, key)
+    arrays = store.load("basis")
+    if arrays is not None and arrays["forces_c"].shape != geom.points.shape:
+        arrays = None
+    status = "hit" if arrays is not None else "miss"
+    if arrays is None:
+        t0 = time.perf_counter()
+        had = matrix_key(cfg) in _FAC
+        fac = _factorisation(cfg, geom, base)
+        t1 = time.perf_counter()
+        sol_c, sol_b = fac.solve(b_c), fac.solve(b_b)
+        t2 = time.perf_counter()
+        arrays = {"forces_c": sol_c.forces, "forces_b": sol_b.forces,
+                  "rigid_c": np.r_[sol_c.translation, sol_c.rotation],
+                  "rigid_b": np.r_[sol_b.translation, sol_b.rotation]}
+        store.store("basis", arrays)
+        if timings is not None:
+            timings["factorise_s"] = 0.0 if had else t1 - t0
+            timings["solve_s"] = t2 - t1
+    disc = cfg.section("discretisation")
+    return CavityFlow(geometry=geom, cilia=_solution(geom, disc["blob"], arrays, "c"),
+                      inlet=_solution(geom, disc["blob"], arrays, "b"), b_c=b_c, b_b=b_b, free=disc["free"],
+                      convention=cfg["breathing.convention"], config_hash=key, cache_status=status)
+
+
+@dataclass
+class FlowPlan:
+    """Distinct flows of a sample: ``flows[geometry hash] = (overrides, n_sets)``, grouped by matrix."""
+
+    base_key: str
+    flows: dict[str, tuple[dict[str, float], int]] = field(default_factory=dict)
+    matrices: dict[str, list[str]] = field(default_factory=dict)  # matrix key -> geometry hashes
+    n_sets_base: int = 0
+
+    @property
+    def n_oneoff_sets(self) -> int:
+        return sum(n for _, n in self.flows.values())
+
+
+def plan_flows(cfg: Config, table, samples: np.ndarray) -> FlowPlan:
+    """Group the rows of ``samples`` by the flow they need (the base flow or a one-off one)."""
+    flow_cols = [j for j, p in enumerate(table.parameters) if p.kind == "flow"]
+    plan = FlowPlan(base_key=cfg.geometry_hash())
+    if not flow_cols:
+        plan.n_sets_base = len(samples)
+        return plan
+    seen: dict[tuple, str] = {}
+    counts: dict[str, int] = {}
+    over_of: dict[str, dict[str, float]] = {}
+    for row in samples:
+        sig = tuple(row[flow_cols])
+        if sig not in seen:
+            over = {k: v for k, v in table.overrides(row).items() if k.partition(".")[0] in
+                    ("geometry", "cilia", "discretisation")}
+            c = cfg.with_overrides(over)
+            gk = c.geometry_hash()
+            seen[sig] = gk
+            over_of[gk] = over
+            if gk != plan.base_key:
+                plan.matrices.setdefault(matrix_key(c), [])
+                if gk not in plan.matrices[matrix_key(c)]:
+                    plan.matrices[matrix_key(c)].append(gk)
+        gk = seen[sig]
+        if gk == plan.base_key:
+            plan.n_sets_base += 1
+        else:
+            counts[gk] = counts.get(gk, 0) + 1
+    plan.flows = {gk: (over_of[gk], n) for gk, n in counts.items()}
+    return plan
+
+
+def _cached(gk: str) -> bool:
+    return ArrayCache(CACHE_KIND, gk).load("basis") is not None
+
+
+def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[str, Any]:
+    """Measured cost of the one-off flows of ``plan`` (CPU seconds, one process).
+
+    Solves the first uncached flow (kept in the cache: the work is not lost),
+    times its factorisation and back-solves, and one nominal set with the
+    direct evaluator on it; then
+
+        estimate = (new matrices) × factorise_s + (new flows) × solve_s + (one-off sets) × set_s
+    """
+    from ..fields import make_evaluator
+    from ..transport.batch import simulate_batch
+
+    todo = [gk for gk in plan.flows if not _cached(gk)]
+    todo_set = set(todo)
+    new_matrices = sum(1 for gks in plan.matrices.values() if any(g in todo_set for g in gks))
+    out: dict[str, Any] = {"distinct_flows": len(plan.flows), "flows_to_solve": len(todo),
+                           "matrices_to_factorise": new_matrices, "oneoff_sets": plan.n_oneoff_sets,
+                           "base_sets": plan.n_sets_base}
+    if not plan.flows or not measure:
+        out.update(seconds=0.0)
+        return out
+    t_fac = t_solve = None
+    first = todo[0] if todo else next(iter(plan.flows))
+    over = plan.flows[first][0]
+    c = cfg.with_overrides(over)
+    tm: dict[str, float] = {}
+    flow = oneoff_flow(c, cfg, timings=tm)
+    if tm:
+        t_fac, t_solve = tm["factorise_s"], tm["solve_s"]
+    ev = make_evaluator("direct", flow, c)
+    P = np.array([[c["nominal.U_B"], c["nominal.omega"], c["nominal.U_C"], c["nominal.Y0"]]])
+    t0 = time.perf_counter()
+    simulate_batch(c, P, flow=flow, evaluator=ev)
+    t_set = time.perf_counter() - t0
+    if t_fac is None or t_fac == 0.0:
+        t_fac = None
+    out.update(factorise_s=t_fac, solve_s=t_solve, set_s=t_set)
+    remaining_matrices = max(0, new_matrices - (1 if tm.get("factorise_s") else 0))
+    remaining_flows = max(0, len(todo) - (1 if tm else 0))
+    fac_s = t_fac if t_fac is not None else 0.0
+    est = remaining_matrices * (fac_s if fac_s else 0.0) + remaining_flows * (t_solve or 0.0) \
+        + plan.n_oneoff_sets * t_set
+    if remaining_matrices and not fac_s:  # the first flow shared a cached LU: time one factorisation is unknown
+        out["note"] = "factorisation time not measured (the first flow reused a cached LU)"
+    out["seconds"] = est
+    out["seconds_per_flow"] = (fac_s * max(new_matrices, 1) / max(len(todo), 1) if todo else 0.0) + \
+        (t_solve or 0.0) + t_set * plan.n_oneoff_sets / max(len(plan.flows), 1)
+    return out
+
+
+def prepare_flows(cfg: Config, plan: FlowPlan, log: Callable[[str], None] = lambda m: None) -> dict[str, Any]:
+    """Solve and cache every distinct one-off flow of ``plan`` (grouped so each matrix is factorised once)."""
+    t0 = time.perf_counter()
+    done = 0
+    total = len(plan.flows)
+    for mk, gks in plan.matrices.items():
+        for gk in gks:
+            if not _cached(gk):
+                oneoff_flow(cfg.with_overrides(plan.flows[gk][0]), cfg)
+            done += 1
+        log(f"flows: {done} of {total} ready ({time.perf_counter() - t0:.0f} s)")
+    _FAC.clear()
+    return {"flows": total, "seconds": time.perf_counter() - t0}
+
+
+def describe_cost(est: dict[str, Any], workers: int) -> str:
+    """One line for the log."""
+    if not est.get("distinct_flows"):
+        return "no flow-changing parameters: one flow for every set"
+    parts = [f"{est['distinct_flows']} distinct flows ({est['flows_to_solve']} to solve, "
+             f"{est['matrices_to_factorise']} new matrices), {est['oneoff_sets']} sets on one-off flows"]
+    if est.get("set_s") is not None:
+        fac = f"{est['factorise_s']:.1f} s per factorisation, " if est.get("factorise_s") else ""
+        parts.append(f"measured {fac}{(est.get('solve_s') or 0):.2f} s per back-solve pair, "
+                     f"{est['set_s']:.2f} s per set (direct evaluator)")
+        parts.append(f"estimate {est['seconds']:.0f} CPU s (~{est['seconds'] / max(workers, 1):.0f} s wall "
+                     f"on {workers} worker(s))")
+    return "; ".join(parts)
+
+
+def _json(est: dict) -> str:  # pragma: no cover - debugging aid
+    return json.dumps(est, indent=1)
