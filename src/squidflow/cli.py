@@ -22,6 +22,7 @@ COMMANDS = {
     "sweep": "the Saltelli sweep for the sensitivity study (MODEL.md §6): chunked, resumable, results.parquet",
     "analyze": "Sobol' indices S1, S2, ST with intervals and the Fig 7 subsets of a sweep folder (MODEL.md §6)",
     "figures": "rebuild Figs 6, 7 and the supplementary study figures of a sweep folder from saved results",
+    "sobol-convergence": "Sobol' indices at every power-of-two prefix N of a sweep: convergence.json and figure",
     "ablation": "every difference between the presets, one switch at a time: ablation.csv, bar figure (MODEL.md §10)",
     "reproduce": "everything: flow, nominal run, convergence, sweep, analysis and every figure, with an index page",
 }
@@ -102,6 +103,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override an analysis setting over DIR/config.toml, e.g. --set study.bootstrap_resamples=1000")
     p = sub.add_parser("figures", help=COMMANDS["figures"], description=COMMANDS["figures"])
     p.add_argument("directory", metavar="DIR", help="sweep folder (after squidflow analyze)")
+    p = sub.add_parser("sobol-convergence", help=COMMANDS["sobol-convergence"],
+                       description=COMMANDS["sobol-convergence"] + "; optionally K independent scrambles at one N")
+    p.add_argument("directory", metavar="DIR", help="a finished Sobol' sweep folder")
+    p.add_argument("--scrambles", type=int, metavar="K", default=0,
+                   help="also run K sweeps with seeds study.seed + 1 .. + K at --scramble-n (in DIR/scrambles/)")
+    p.add_argument("--scramble-n", type=int, metavar="N", default=256, help="N of each scramble (default 256)")
+    p.add_argument("--workers", type=int, metavar="K", help="worker processes of the scramble sweeps")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                   help="override an analysis setting over DIR/config.toml")
     p = sub.add_parser("reproduce", help=COMMANDS["reproduce"], description=COMMANDS["reproduce"])
     _add_config_args(p, "results/reproduce")
     p.add_argument("--scale", default="quick", choices=("quick", "full"),
@@ -130,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    if args.command in ("analyze", "figures"):
+    if args.command in ("analyze", "figures", "sobol-convergence"):
         return _sweep_folder_command(args)
     if args.command == "ablation":
         return _ablation_command(args)
@@ -206,10 +216,24 @@ def _sweep_folder_command(args) -> int:
             summary = analyze_job(args.directory, policy=args.policy,
                                   config=analysis_config(args.directory, args.overrides))
             print(summary_text(summary), file=sys.stderr)
-        else:
-            from .figures.study import render_study_figures
+        elif args.command == "sobol-convergence":
+            from .figures.methods import render_method_figures
+            from .jobs.study_design import sobol_convergence_job
 
-            for path in render_study_figures(args.directory):
+            print(sobol_convergence_job(args.directory, overrides=args.overrides, scrambles=args.scrambles,
+                                        scramble_n=args.scramble_n, workers=args.workers), file=sys.stderr)
+            for path in render_method_figures(args.directory):
+                print(path)
+        else:
+            from .figures.methods import render_method_figures
+            from .jobs.study_design import default_table_sweep
+
+            if default_table_sweep(args.directory):
+                from .figures.study import render_study_figures
+
+                for path in render_study_figures(args.directory):
+                    print(path)
+            for path in render_method_figures(args.directory):
                 print(path)
     except ValueError as exc:  # ConfigError is a ValueError
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
