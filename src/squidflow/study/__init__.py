@@ -14,6 +14,7 @@ it is imported lazily so that the rest of squidflow works without it.
 
 from .models import IshigamiModel, Model, SquidModel, model_from_spec
 from .sampling import saltelli_sample
+from .stochastic import NoisyIshigamiModel, StochasticModel
 from .sweep import run_sweep
 
-__all__ = ["IshigamiModel", "Model", "SquidModel", "model_from_spec", "run_sweep", "saltelli_sample"]
+__all__ = ["IshigamiModel", "Model", "NoisyIshigamiModel", "StochasticModel", "SquidModel", "model_from_spec", "run_sweep", "saltelli_sample"]

@@ -677,6 +677,9 @@ def analyze_job(directory: str | Path, *, policy: str = "refuse", config: Config
         "scipy_version": scipy.__version__,
         "crosscheck": crosscheck,
     }
+    noise = _noise(sweep, rows)
+    if noise:
+        meta["noise"] = noise
     out_dir = sweep.directory
     sobol_path = out_dir / "sobol.json"
     _write_json(sobol_path, {**result, "meta": meta})
@@ -717,13 +720,27 @@ def analyze_job(directory: str | Path, *, policy: str = "refuse", config: Config
     }
 
 
+def _noise(sweep: "Sweep", rows: RowStatus) -> dict[str, Any] | None:
+    """Noise share of each output of a stochastic model (squidflow.study.stochastic), or None."""
+    st = sweep.manifest.get("stochastic")
+    if not st:
+        return None
+    from .stochastic import noise_share
+
+    good = ~rows.bad
+    by_index = sweep.table.set_index("sample_index")
+    idx = np.flatnonzero(good)
+    return {m: noise_share(rows.Y[good, i], by_index.loc[idx, f"{m}_var"].to_numpy(dtype=float), st["realisations"])
+            for i, m in enumerate(sweep.outputs)}
+
+
 def _write_indices(out_dir: Path, method: str, sweep: "Sweep", metrics: dict, meta: dict) -> Path:
     from .methods import INDICES, factor_names
     from .sampling import METHODS
 
     path = out_dir / "indices.json"
     keep = ("model", "preset", "config_hash", "sample_seed", "n_base", "n_base_used", "n_rows", "policy",
-            "resamples", "confidence", "seed", "significance", "salib_version", "constant_metrics")
+            "resamples", "confidence", "seed", "significance", "salib_version", "constant_metrics", "noise")
     _write_json(path, {"method": method, "names": factor_names(sweep.problem), "indices": list(INDICES[method]),
                        "metrics": metrics,
                        "meta": {**{k: meta[k] for k in keep if k in meta}, "parameters": sweep.names,
@@ -760,6 +777,9 @@ def _analyze_method(sweep: "Sweep", cfg: Config, policy: str, method: str) -> di
                             "n_rows": int(Y.shape[0]), **policy_meta, **settings,
                             "significance": cfg["study.significance"], "salib_version": _version("SALib"),
                             "constant_metrics": [m for i, m in enumerate(sweep.outputs) if np.ptp(Y[:, i]) == 0]}
+    noise = _noise(sweep, rows)
+    if noise:
+        meta["noise"] = noise
     path = _write_indices(sweep.directory, method, sweep, metrics, meta)
     return {"sobol": None, "indices_file": path, "subsets": None, "meta": {**meta, "method": method,
             "names": sweep.names}, "indices": metrics}

@@ -450,6 +450,8 @@ def run_sweep(
                 "method_options": opts if method in ("morris", "fast") else {},
                 "samples": {"file": "samples.npy", "shape": list(samples.shape), "sha256": digest},
                 "config": cfg.to_dict() if cfg is not None else None,
+                **({"stochastic": {"realisations": model.realisations, "seed": model.seed}}
+                   if getattr(model, "realisations", None) else {}),
                 "versions": _versions(), "git": _git_revision(), "created": _now(), "runs": [],
             }
             _write_manifest(out, manifest)  # last: from now on the folder is a sweep
