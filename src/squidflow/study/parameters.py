@@ -166,7 +166,8 @@ class StudyParameter:
     def describe(self) -> str:
         g = f", group {self.group}" if self.group else ""
         m = ", mirrored to the left appendage" if self.mirror else ""
-        return f"{self.name} ({self.key}): {self.dist}{list(self.params)}{g}{m} [{self.kind}]"
+        who = self.name if self.name == self.key else f"{self.name} ({self.key})"
+        return f"{who}: {self.dist}{list(self.params)}{g}{m} [{self.kind}]"
 
 
 def _default_name(key: str) -> str:
@@ -400,6 +401,11 @@ def check_table(cfg: Config, table: StudyTable, *, max_corners: int = 1024) -> N
         lo, hi = p.extremes()
         section, name = p.key.split(".")
         spec = SCHEMA[section][name]
+        s_lo, s_hi = p.support()
+        if (not math.isfinite(s_lo) and spec.lo is not None) or (not math.isfinite(s_hi) and spec.hi is not None) \
+                or (p.dist == "lognorm" and spec.lo is not None and spec.lo > 0):
+            raise _err(p.key, f"{p.dist} has support ({s_lo:g}, {s_hi:g}), outside what the key allows "
+                              f"({spec.allowed()}); use truncnorm [lo, hi, mean, sd] or a bounded distribution")
         for v in (lo, hi):
             try:
                 spec.coerce(p.key, v)

@@ -1,0 +1,160 @@
+"""Study parameters as data (MODEL.md §12): the table, --param, the model checks, cheap and flow parameters."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from squidflow.config import ConfigError, load_config
+from squidflow.study.models import SquidModel
+from squidflow.study.parameters import check_table, parse_param, study_table
+from squidflow.study.sampling import method_sample
+
+RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
+
+
+def _table(cfg, *params):
+    return study_table(cfg, [parse_param(p) for p in params])
+
+
+@pytest.mark.parametrize("preset", ["paper", "published-code"])
+def test_default_table_reproduces_the_committed_sample(preset):
+    cfg = load_config(preset)
+    table = study_table(cfg)
+    assert table.default and table.names == ("U_B", "omega", "U_C", "Y0")
+    committed = np.load(RESULTS / preset / "sweep" / "samples.npy")
+    import json
+
+    manifest = json.loads((RESULTS / preset / "sweep" / "manifest.json").read_text())
+    assert table.problem() == manifest["problem"]  # no dists, no groups: the same SALib problem
+    X = method_sample("sobol", table.problem(), cfg["study.n_base"], cfg["study.seed"])
+    assert np.array_equal(X, committed)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("SQUIDFLOW_COMMITTED_ROWS"),
+                    reason="needs the published-code velocity grid (~90 s to build in the isolated test cache); "
+                           "run with SQUIDFLOW_COMMITTED_ROWS=1")
+def test_default_table_reproduces_the_committed_first_chunk_rows():
+    """The first rows of the committed published-code table, bit for bit (outputs do not depend on chunking)."""
+    cfg = load_config("published-code")
+    committed = pd.read_parquet(RESULTS / "published-code" / "sweep" / "results.parquet").iloc[:3]
+    model = SquidModel(cfg)
+    X = committed[list(model.names)].to_numpy()
+    out = model.evaluate(X)
+    for col in ("tau_tot_s", "tau_max_s", "n_steps", "status"):
+        assert np.array_equal(out[col], committed[col].to_numpy()), col
+
+
+def test_param_strings_and_table_edits():
+    cfg = load_config("paper")
+    t = _table(cfg, "metrics.zone_margin=unif:40:90", "nominal.U_B=triang:50:200:0.5,group=breath",
+               "nominal.omega=unif:0.5:5.5,group=breath", "nominal.Y0=fixed",
+               "cilia.zero_angle_right_outer_deg=norm:2:5,mirror")
+    assert t.names == ("U_B", "omega", "U_C", "metrics.zone_margin", "cilia.zero_angle_right_outer_deg")
+    prob = t.problem()
+    assert prob["dists"] == ["triang", "unif", "unif", "unif", "norm"]
+    assert prob["groups"] == ["breath", "breath", "U_C", "metrics.zone_margin", "cilia.zero_angle_right_outer_deg"]
+    over = t.overrides([100.0, 2.0, 600.0, 55.0, 10.0])
+    assert over == {"metrics.zone_margin": 55.0, "cilia.zero_angle_right_outer_deg": 10.0,
+                    "cilia.zero_angle_left_outer_deg": 170.0}  # mirror: 180 - right
+    assert t.kinds()["flow"] == ["cilia.zero_angle_right_outer_deg"]
+    # the config form is the same table
+    cfg2 = cfg.with_overrides({"study.parameters": [parse_param("metrics.zone_margin=unif:40:90")]})
+    assert study_table(cfg2).names[-1] == "metrics.zone_margin"
+    assert "metrics.zone_margin" in cfg2.to_toml()
+
+
+@pytest.mark.parametrize("param, words", [
+    ("metrics.zone_margn=unif:40:90", ["metrics.zone_margn", "unknown config key"]),
+    ("transport.n_bacteria=unif:3:10", ["transport.n_bacteria", "not a numeric"]),
+    ("metrics.method=unif:0:1", ["metrics.method", "not a numeric"]),
+    ("metrics.zone_margin=beta:1:2", ["metrics.zone_margin", "unknown distribution 'beta'"]),
+    ("metrics.zone_margin=unif:90:40", ["metrics.zone_margin", "lo < hi"]),
+    ("metrics.zone_margin=unif:40", ["metrics.zone_margin", "needs 2 finite numbers"]),
+    ("metrics.zone_margin=triang:40:90:1.5", ["metrics.zone_margin", "peak fraction"]),
+    ("metrics.zone_margin=unif:40:x", ["--param", "numbers"]),
+    ("study.seed=unif:1:2", ["study.seed", "not a numeric"]),
+    ("metrics.zone_margin=unif:40:90,colour=red", ["--param", "unknown option"]),
+    ("metrics.zone_margin=unif:40:90,mirror", ["metrics.zone_margin", "mirror applies only"]),
+])
+def test_bad_parameters_are_one_line_errors_naming_them(param, words):
+    with pytest.raises(ConfigError) as e:
+        _table(load_config("paper"), param)
+    msg = str(e.value)
+    assert "\n" not in msg and all(w in msg for w in words), msg
+
+
+@pytest.mark.parametrize("param, words", [
+    ("geometry.half_gap=unif:30:400", ["geometry.half_gap", "touches the wall"]),
+    ("geometry.appendage_radius=unif:40:120", ["geometry.appendage_radius", "invalid model", "touch"]),
+    ("nominal.Y0=unif:100:700", ["nominal.Y0", "leaves the cavity"]),
+    ("metrics.zone_margin=norm:60:5", ["metrics.zone_margin", "outside what the key allows"]),
+    ("nominal.omega=unif:0:5", ["nominal.omega", "outside what the key allows"]),
+])
+def test_ranges_that_break_the_model_are_refused_before_any_set_runs(param, words):
+    cfg = load_config("paper")
+    with pytest.raises(ConfigError) as e:
+        check_table(cfg, _table(cfg, param))
+    msg = str(e.value)
+    assert "\n" not in msg and all(w in msg for w in words), msg
+
+
+def test_valid_geometric_ranges_pass_the_checks():
+    cfg = load_config("paper")
+    check_table(cfg, _table(cfg, "geometry.half_gap=unif:35:50", "geometry.pair_axis_angle=unif:0.72:0.92",
+                            "cilia.zero_angle_right_inner_deg=unif:252:292,mirror", "metrics.zone_margin=unif:45:90"))
+
+
+def test_cheap_parameter_rows_equal_single_runs_with_the_override(tiny_squid):
+    from squidflow.cavity.flow import build_flow
+    from squidflow.fields import make_evaluator
+    from squidflow.transport.batch import simulate_batch
+
+    cfg = tiny_squid.with_overrides({"study.parameters": [parse_param("metrics.zone_margin=unif:40:90"),
+                                                          parse_param("transport.contact_k=unif:10:40")]})
+    model = SquidModel(cfg)
+    X = np.array([[125.0, 3.0, 600.0, 225.0, 50.0, 15.0], [80.0, 1.5, 500.0, 200.0, 85.0, 35.0]])
+    out = model.evaluate(X)
+    flow = build_flow(tiny_squid)
+    ev = make_evaluator(tiny_squid["flow.evaluator"], flow, tiny_squid)
+    for r in range(2):
+        c = tiny_squid.with_overrides({"metrics.zone_margin": X[r, 4], "transport.contact_k": X[r, 5]})
+        ref = simulate_batch(c, X[r:r + 1, :4], flow=flow, evaluator=ev)
+        assert out["tau_tot_s"][r] == ref.tau_tot_s[0] and out["tau_max_s"][r] == ref.tau_max_s[0]
+    # the margin matters: a wider zone gives a longer total time at the same other values
+    X2 = X[[0, 0]].copy()
+    X2[1, 4] = 90.0
+    o2 = model.evaluate(X2)
+    assert o2["tau_tot_s"][1] > o2["tau_tot_s"][0]
+
+
+def test_flow_parameter_rows_use_their_own_flow(tiny_squid):
+    from squidflow.cavity.flow import build_flow
+    from squidflow.fields import make_evaluator
+    from squidflow.study.flows import estimate_cost, plan_flows, prepare_flows
+    from squidflow.transport.batch import simulate_batch
+
+    cfg = tiny_squid.with_overrides({"study.parameters": [parse_param("geometry.half_gap=unif:38:48"),
+                                                          parse_param("cilia.zero_angle_right_outer_deg=unif:-18:22,mirror")]})
+    model = SquidModel(cfg)
+    X = np.array([[125.0, 3.0, 600.0, 225.0, 40.0, 2.0], [125.0, 3.0, 600.0, 225.0, 40.0, 12.0],
+                  [125.0, 3.0, 600.0, 225.0, 46.0, 12.0]])
+    plan = plan_flows(cfg, model.table, X)
+    assert len(plan.flows) == 3 and len(plan.matrices) == 2  # the slip change shares the matrix
+    est = estimate_cost(cfg, plan)
+    assert est["seconds"] > 0 and est["distinct_flows"] == 3
+    prepare_flows(cfg, plan)
+    out = model.evaluate(X)
+    for r in range(3):
+        c = tiny_squid.with_overrides({"geometry.half_gap": X[r, 4], "cilia.zero_angle_right_outer_deg": X[r, 5],
+                                       "cilia.zero_angle_left_outer_deg": 180.0 - X[r, 5]})
+        flow = build_flow(c, cache=False)
+        ref = simulate_batch(c, X[r:r + 1, :4], flow=flow, evaluator=make_evaluator("direct", flow, c))
+        np.testing.assert_allclose([out["tau_tot_s"][r], out["tau_max_s"][r]], [ref.tau_tot_s[0], ref.tau_max_s[0]],
+                                   rtol=1e-9, atol=1e-12)
+    assert len({out["tau_tot_s"][r] for r in range(3)}) == 3
