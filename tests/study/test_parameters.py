@@ -110,7 +110,15 @@ def test_valid_geometric_ranges_pass_the_checks():
                             "cilia.zero_angle_right_inner_deg=unif:252:292,mirror", "metrics.zone_margin=unif:45:90"))
 
 
-def test_cheap_parameter_rows_equal_single_runs_with_the_override(tiny_squid):
+@pytest.fixture(scope="module")
+def tiny_direct(tiny_squid):
+    """The tiny paper preset with the exact evaluator (no grid to build) and starts near the appendages."""
+    return tiny_squid.with_overrides({"flow.evaluator": "direct", "transport.n_bacteria": 4,
+                                      "transport.x_start_min": -200.0})
+
+
+def test_cheap_parameter_rows_equal_single_runs_with_the_override(tiny_direct):
+    tiny_squid = tiny_direct
     from squidflow.cavity.flow import build_flow
     from squidflow.fields import make_evaluator
     from squidflow.transport.batch import simulate_batch
@@ -133,7 +141,8 @@ def test_cheap_parameter_rows_equal_single_runs_with_the_override(tiny_squid):
     assert o2["tau_tot_s"][1] > o2["tau_tot_s"][0]
 
 
-def test_flow_parameter_rows_use_their_own_flow(tiny_squid):
+def test_flow_parameter_rows_use_their_own_flow(tiny_direct):
+    tiny_squid = tiny_direct
     from squidflow.cavity.flow import build_flow
     from squidflow.fields import make_evaluator
     from squidflow.study.flows import estimate_cost, plan_flows, prepare_flows
@@ -142,8 +151,8 @@ def test_flow_parameter_rows_use_their_own_flow(tiny_squid):
     cfg = tiny_squid.with_overrides({"study.parameters": [parse_param("geometry.half_gap=unif:38:48"),
                                                           parse_param("cilia.zero_angle_right_outer_deg=unif:-18:22,mirror")]})
     model = SquidModel(cfg)
-    X = np.array([[125.0, 3.0, 600.0, 225.0, 40.0, 2.0], [125.0, 3.0, 600.0, 225.0, 40.0, 12.0],
-                  [125.0, 3.0, 600.0, 225.0, 46.0, 12.0]])
+    X = np.array([[125.0, 3.0, 600.0, 180.0, 40.0, 2.0], [125.0, 3.0, 600.0, 180.0, 40.0, 12.0],
+                  [125.0, 3.0, 600.0, 180.0, 46.0, 12.0]])
     plan = plan_flows(cfg, model.table, X)
     assert len(plan.flows) == 3 and len(plan.matrices) == 2  # the slip change shares the matrix
     est = estimate_cost(cfg, plan)
@@ -157,4 +166,4 @@ def test_flow_parameter_rows_use_their_own_flow(tiny_squid):
         ref = simulate_batch(c, X[r:r + 1, :4], flow=flow, evaluator=make_evaluator("direct", flow, c))
         np.testing.assert_allclose([out["tau_tot_s"][r], out["tau_max_s"][r]], [ref.tau_tot_s[0], ref.tau_max_s[0]],
                                    rtol=1e-9, atol=1e-12)
-    assert len({out["tau_tot_s"][r] for r in range(3)}) == 3
+    assert len({out["tau_tot_s"][r] for r in range(3)}) == 3, out["tau_tot_s"]
