@@ -610,6 +610,9 @@ def sweep_job(
     ``chunks_run``, ``chunks_reused``, ``sets_run``) and, if ``verbose``,
     prints it as one line.
     """
+    if params and model != "squid":
+        raise ValueError(f"--param: study parameters are config keys of the squid model; --model {model} has "
+                         f"fixed inputs (use --dummy to add an ignored one)")
     cfg = study_config(cfg, params=params, method=method, n_base=n_base, seed=seed, chunk_size=chunk_size,
                        dummy=dummy)
     the_model = make_model(model, cfg)
