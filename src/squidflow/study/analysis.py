@@ -661,6 +661,7 @@ def analyze_job(directory: str | Path, *, policy: str = "refuse", config: Config
         "config_hash": sweep.manifest.get("config_hash"),
         "sample_seed": sweep.manifest.get("seed"),
         "names": sweep.names,
+        **({"factors": result[sweep.outputs[0]]["names"]} if "groups" in sweep.problem else {}),
         "metrics": list(sweep.outputs),
         "n_base": sweep.n_base,
         "n_base_used": n_used,
@@ -812,7 +813,7 @@ def summary_text(summary: Mapping[str, Any]) -> str:
     def fmt(v, c):
         return "  undefined " if v is None else f"{v:6.3f}±{c:5.3f}" if c is not None else f"{v:6.3f}±  -  "
 
-    names = meta["names"]
+    names = meta.get("factors", meta["names"])
     for metric, ind in summary["indices"].items():
         lines.append(f"analyze: {metric}:")
         for j, name in enumerate(names):

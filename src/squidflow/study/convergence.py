@@ -259,6 +259,16 @@ def run_to_target(model, out_dir: str | Path, *, cfg: Config, target: float, n_m
     if resume and (out / "manifest.json").is_file():
         n = json.loads((out / "manifest.json").read_text())["n_base"]
         cfg = cfg.with_overrides({"study.n_base": n})
+    rows0 = n * (2 * n_factors(model.problem()) + 2)
+    chunk = cfg["study.chunk_size"]
+    if rows0 % chunk and not (out / "manifest.json").is_file():
+        # every chunk must stay full when N doubles, or the last one would be rerun: the largest divisor
+        chunk = max(c for c in range(1, min(chunk, rows0) + 1) if rows0 % c == 0)
+        say(f"chunk size {cfg['study.chunk_size']} -> {chunk} (divides the {rows0} rows of N = {n}, so every "
+            f"finished chunk is reused when N doubles)")
+        cfg = cfg.with_overrides({"study.chunk_size": chunk})
+        if model.name == "squid":
+            model = make_model("squid", cfg)
     history = []
     model_name = model.name
     the_model = model
