@@ -167,3 +167,35 @@ def test_flow_parameter_rows_use_their_own_flow(tiny_direct):
         np.testing.assert_allclose([out["tau_tot_s"][r], out["tau_max_s"][r]], [ref.tau_tot_s[0], ref.tau_max_s[0]],
                                    rtol=1e-9, atol=1e-12)
     assert len({out["tau_tot_s"][r] for r in range(3)}) == 3, out["tau_tot_s"]
+
+
+TINY = ["--set", "discretisation.rho=5", "--set", "transport.n_bacteria=3", "--set", "transport.horizon_cycles=1",
+        "--set", "flow.evaluator=direct"]
+
+
+def test_cli_refuses_a_bad_range_with_one_line_before_anything_runs(tmp_path, capsys):
+    from squidflow.cli import main
+
+    out = tmp_path / "s"
+    rc = main(["sweep", *TINY, "--param", "geometry.half_gap=unif:30:400", "--n-base", "2", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "geometry.half_gap" in err[0] and "touches the wall" in err[0]
+    assert not out.exists()
+
+
+def test_flow_changing_study_above_the_cost_limit_is_refused_unless_allowed(tmp_path, capsys):
+    from squidflow.cli import main
+
+    out = tmp_path / "s"
+    args = ["sweep", *TINY, "--param", "geometry.half_gap=unif:38:48", "--n-base", "2", "--workers", "1",
+            "--set", "study.max_cost_s=1e-6", "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "cost:" in err and "distinct flows" in err and "--allow-expensive" in err.strip().splitlines()[-1]
+    assert not out.exists()  # refused before the folder is made
+    assert main([*args, "--allow-expensive"]) == 0
+    import json
+
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["problem"]["names"][-1] == "geometry.half_gap"
+    assert "geometry.half_gap" in (out / "config.toml").read_text()  # the table is recorded in the config
