@@ -22,6 +22,7 @@ COMMANDS = {
     "sweep": "the Saltelli sweep for the sensitivity study (MODEL.md §6): chunked, resumable, results.parquet",
     "analyze": "Sobol' indices S1, S2, ST with intervals and the Fig 7 subsets of a sweep folder (MODEL.md §6)",
     "figures": "rebuild Figs 6, 7 and the supplementary study figures of a sweep folder from saved results",
+    "sobol-convergence": "Sobol' indices at every power-of-two prefix N of a sweep: convergence.json and figure",
     "ablation": "every difference between the presets, one switch at a time: ablation.csv, bar figure (MODEL.md §10)",
     "reproduce": "everything: flow, nominal run, convergence, sweep, analysis and every figure, with an index page",
     "explore": "a live web app: sliders for U_B, omega, U_C, Y0, the flow and the bacteria, and a study view",
@@ -80,6 +81,19 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: study.chunk_size)")
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in --out, reusing every verified finished chunk")
+    p.add_argument("--param", metavar="KEY=DIST:P1:P2", action="append", default=[], dest="params",
+                   help="a study parameter: any real-valued config key with a SALib distribution (unif, norm, "
+                        "truncnorm, lognorm, logunif, triang) and its parameters, options ,group=NAME ,mirror; "
+                        "KEY=fixed drops one of the four (repeatable; docs/study.md)")
+    p.add_argument("--method", choices=("sobol", "morris", "fast", "rbd-fast", "delta", "pawn"),
+                   help="sensitivity method, SALib's own sampler (default: study.method = sobol)")
+    p.add_argument("--dummy", action="store_true",
+                   help="add a parameter the model ignores: its indices are the floor for 'significant'")
+    p.add_argument("--allow-expensive", action="store_true",
+                   help="run even if the measured cost of new flow solves is above study.max_cost_s")
+    p.add_argument("--target-ci", type=float, metavar="W",
+                   help="sobol: double N (reusing finished sets) until every S1 and ST interval half-width < W")
+    p.add_argument("--n-max", type=int, metavar="N", help="--target-ci: largest N (default 8 x the start N)")
     from .study.analysis import POLICIES
 
     p = sub.add_parser("analyze", help=COMMANDS["analyze"], description=COMMANDS["analyze"])
@@ -90,6 +104,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override an analysis setting over DIR/config.toml, e.g. --set study.bootstrap_resamples=1000")
     p = sub.add_parser("figures", help=COMMANDS["figures"], description=COMMANDS["figures"])
     p.add_argument("directory", metavar="DIR", help="sweep folder (after squidflow analyze)")
+    p = sub.add_parser("sobol-convergence", help=COMMANDS["sobol-convergence"],
+                       description=COMMANDS["sobol-convergence"] + "; optionally K independent scrambles at one N")
+    p.add_argument("directory", metavar="DIR", help="a finished Sobol' sweep folder")
+    p.add_argument("--scrambles", type=int, metavar="K", default=0,
+                   help="also run K sweeps with seeds study.seed + 1 .. + K at --scramble-n (in DIR/scrambles/)")
+    p.add_argument("--scramble-n", type=int, metavar="N", default=256, help="N of each scramble (default 256)")
+    p.add_argument("--workers", type=int, metavar="K", help="worker processes of the scramble sweeps")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                   help="override an analysis setting over DIR/config.toml")
     p = sub.add_parser("reproduce", help=COMMANDS["reproduce"], description=COMMANDS["reproduce"])
     _add_config_args(p, "results/reproduce")
     p.add_argument("--scale", default="quick", choices=("quick", "full"),
@@ -127,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    if args.command in ("analyze", "figures"):
+    if args.command in ("analyze", "figures", "sobol-convergence"):
         return _sweep_folder_command(args)
     if args.command == "ablation":
         return _ablation_command(args)
@@ -159,7 +182,9 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 sweep_job(cfg, out, model=args.model, n_base=args.n_base, seed=args.seed,
                           chunk_size=args.chunk_size, executor=args.executor, workers=args.workers,
-                          scheduler=args.scheduler, resume=args.resume)
+                          scheduler=args.scheduler, resume=args.resume, params=args.params,
+                          method=args.method, dummy=args.dummy, allow_expensive=args.allow_expensive,
+                          target_ci=args.target_ci, n_max=args.n_max)
             except ConnectionError as exc:
                 print(f"squidflow sweep: error: {exc}", file=sys.stderr)
                 return 2
@@ -226,10 +251,24 @@ def _sweep_folder_command(args) -> int:
             summary = analyze_job(args.directory, policy=args.policy,
                                   config=analysis_config(args.directory, args.overrides))
             print(summary_text(summary), file=sys.stderr)
-        else:
-            from .figures.study import render_study_figures
+        elif args.command == "sobol-convergence":
+            from .figures.methods import render_method_figures
+            from .jobs.study_design import sobol_convergence_job
 
-            for path in render_study_figures(args.directory):
+            print(sobol_convergence_job(args.directory, overrides=args.overrides, scrambles=args.scrambles,
+                                        scramble_n=args.scramble_n, workers=args.workers), file=sys.stderr)
+            for path in render_method_figures(args.directory):
+                print(path)
+        else:
+            from .figures.methods import render_method_figures
+            from .jobs.study_design import default_table_sweep
+
+            if default_table_sweep(args.directory):
+                from .figures.study import render_study_figures
+
+                for path in render_study_figures(args.directory):
+                    print(path)
+            for path in render_method_figures(args.directory):
                 print(path)
     except ValueError as exc:  # ConfigError is a ValueError
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
