@@ -21,7 +21,7 @@ def test_presets_load_and_differ():
 
 
 def test_unknown_preset():
-    with pytest.raises(ConfigError, match=r"unknown preset 'nope'; allowed: paper, published-code"):
+    with pytest.raises(ConfigError, match=r"unknown preset 'nope'; allowed: paper, published-code, motile"):
         load_config("nope")
 
 

@@ -33,7 +33,7 @@ __all__ = [
     "parse_override",
 ]
 
-PRESETS = ("paper", "published-code")
+PRESETS = ("paper", "published-code", "motile")
 
 
 class ConfigError(ValueError):
@@ -209,6 +209,22 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "subset_fraction": _f(0.0, 1.0, lo_open=True),
         "heatmap_bins": _i(2, 1000),
         "quick_n_base": _i(1, 2**24),
+    },
+    "motility": {  # MODEL.md §11 (docs/motility.md)
+        "enabled": _BOOL,
+        "strategy": _choice("abp", "run-tumble", "run-reverse", "run-reverse-flick"),
+        "swim_speed": _f(0.0),
+        "rotational_diffusion": _f(0.0),
+        "translational_diffusion": _f(0.0),
+        "forward_rate": _f(0.0),
+        "backward_rate": _f(0.0),
+        "tumble_mean_cosine": _f(-1.0, 1.0),
+        "flick_angle_deg": _f(0.0, 180.0),
+        "aspect_ratio": _pos(),
+        "absorbing": _BOOL,
+        "realisations": _i(1, 10**6),
+        "seed": _i(0, 2**63 - 1),
+        "time_step": _f(1e-7, 1.0),
     },
     "figures": {
         "grid_nx": _i(10, 4000),

@@ -93,7 +93,14 @@ def simulate_batch(
     params : (n, 4) array
     flow : the solved CavityFlow of ``cfg``
     evaluator : velocity evaluator (default: ``flow.evaluator`` of ``cfg``)
+
+    With ``motility.enabled`` the ensemble path runs instead
+    (:func:`squidflow.transport.ensemble.simulate_motile_batch`, MODEL.md §11).
     """
+    if cfg["motility.enabled"]:
+        from .ensemble import simulate_motile_batch
+
+        return simulate_motile_batch(cfg, params, flow=flow, evaluator=evaluator)
     t0 = time.perf_counter()
     P = validate_batch_params(params)
     tr, met, (kind, f, a, g, i), contact_r, zone_r, centres = kernel_setup(cfg, flow, evaluator)

@@ -208,8 +208,14 @@ def simulate(
 
     Returns
     -------
-    TransportResult
+    TransportResult (a :class:`~squidflow.transport.ensemble.MotileResult` ensemble when
+    ``motility.enabled``, MODEL.md §11)
     """
+    if cfg["motility.enabled"]:
+        from .ensemble import simulate_motile
+
+        return simulate_motile(cfg, flow=flow, params=params, cycles=cycles, output_interval=output_interval,
+                               steady=steady, evaluator=evaluator, progress=progress)
     t0 = time.perf_counter()
     p = validate_params(cfg, params)
     if flow is None:

@@ -1,0 +1,234 @@
+"""Velocity gradients of the two basis fields v_c, v_b (MODEL.md §11: Jeffery rotation).
+
+Swimmers rotate with the local vorticity ω_z = ∂_x u_y − ∂_y u_x and strain
+E (E_xx = ∂_x u_x, E_xy = ½(∂_y u_x + ∂_x u_y)) of u = U_C v_c + U_B a(t) v_b, so
+both basis fields' gradients are needed beside their values.
+
+* exact (``direct`` evaluator): the derivative of the regularised Stokeslet.
+  With r = x − x_i, s = √(r² + ε²) and u_k = (1/4π) Σ [A f_k + B (f·r) r_k],
+
+      ∂_j u_k = (1/4π) Σ [ (A'/s) r_j f_k + (B'/s) (f·r) r_j r_k + B f_j r_k + B (f·r) δ_jk ],
+
+  where ' is d/ds.  For the Cortez (2001) blob
+  A' = −1/(s + ε) − ε (s² + 4εs + 2ε²) / (s² (s + ε)²) and
+  B' = B [1/(s + 2ε) − 2/(s + ε) − 1/s]; for the common blob A' = −1/s − 2ε²/s³,
+  B' = −2/s³.  The rigid part −U0 − Ω(−y, x) adds ∂_y u_x = Ω, ∂_x u_y = −Ω.
+* fast (``grid`` evaluator): the exact derivative of the cubic Lagrange
+  interpolant of the velocity grid (no extra precompute or memory; error
+  O(Δ³) against O(Δ⁴) for the values).  Outside the grids it falls back to
+  the exact sum.  Gated against the exact path by
+  :func:`squidflow.checks.gradient_point_check`.
+* ``linear`` evaluator (tests): the constant matrices.
+
+:func:`basis_grad_at` writes 12 numbers: v_c (2), v_b (2), ∇v_c (4) and ∇v_b
+(4), each gradient as (∂_x u_x, ∂_y u_x, ∂_x u_y, ∂_y u_y).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..mrs.kernels import stokeslet_coefficients
+from .base import KIND_GRID, KIND_LINEAR
+from .grid import CELLS, N_DIRECT, SPLIT1, SPLIT2, _weights
+
+__all__ = ["basis_grad_at", "basis_gradients", "stokeslet_derivatives"]
+
+_INV4PI = 1.0 / (4.0 * math.pi)
+
+
+@nb.njit(inline="always", cache=True)
+def stokeslet_derivatives(r2, eps, blob):
+    """A, B and their s-derivatives divided by s (A'/s, B'/s) at squared distance r2."""
+    e2 = eps * eps
+    s2 = r2 + e2
+    s = math.sqrt(s2)
+    if blob == 0:
+        se = s + eps
+        A = -math.log(se) + eps * (s + 2.0 * eps) / (se * s)
+        B = (s + 2.0 * eps) / (se * se * s)
+        dA = -1.0 / se - eps * (s2 + 4.0 * eps * s + 2.0 * e2) / (s2 * se * se)
+        dB = B * (1.0 / (s + 2.0 * eps) - 2.0 / se - 1.0 / s)
+    else:
+        A = -math.log(s) + e2 / s2
+        B = 1.0 / s2
+        dA = -1.0 / s - 2.0 * e2 / (s2 * s)
+        dB = -2.0 / (s2 * s)
+    return A, B, dA / s, dB / s
+
+
+@nb.njit(cache=True)
+def direct_grad(x, y, f, a, out):
+    """Exact values and gradients of v_c, v_b by direct summation (layout of :func:`basis_grad_at`)."""
+    eps = f[0]
+    blob = int(f[1])
+    for j in range(12):
+        out[j] = 0.0
+    for i in range(a.shape[0]):
+        dx = x - a[i, 0]
+        dy = y - a[i, 1]
+        A, B, As, Bs = stokeslet_derivatives(dx * dx + dy * dy, eps, blob)
+        for q in range(2):
+            fx = a[i, 2 + 2 * q]
+            fy = a[i, 3 + 2 * q]
+            fr = fx * dx + fy * dy
+            out[2 * q] += A * fx + B * fr * dx
+            out[2 * q + 1] += A * fy + B * fr * dy
+            o = 4 + 4 * q
+            # ∂_x u_x, ∂_y u_x, ∂_x u_y, ∂_y u_y
+            out[o] += As * dx * fx + Bs * fr * dx * dx + B * fx * dx + B * fr
+            out[o + 1] += As * dy * fx + Bs * fr * dy * dx + B * fy * dx
+            out[o + 2] += As * dx * fy + Bs * fr * dx * dy + B * fx * dy
+            out[o + 3] += As * dy * fy + Bs * fr * dy * dy + B * fy * dy + B * fr
+    for j in range(12):
+        out[j] *= _INV4PI
+    # rigid part: u = Σ S f − U0 − Ω (−y, x)
+    out[0] += -f[2] + f[4] * y
+    out[1] += -f[3] - f[4] * x
+    out[2] += -f[5] + f[7] * y
+    out[3] += -f[6] - f[7] * x
+    out[5] += f[4]
+    out[6] -= f[4]
+    out[9] += f[7]
+    out[10] -= f[7]
+
+
+@nb.njit(inline="always", cache=True)
+def _dweights(t):
+    """d/dt of the cubic Lagrange weights of :func:`squidflow.fields.grid._weights`."""
+    t2 = t * t
+    return (-(3.0 * t2 - 6.0 * t + 2.0) / 6.0, (3.0 * t2 - 4.0 * t - 1.0) * 0.5,
+            -(3.0 * t2 - 2.0 * t - 2.0) * 0.5, (3.0 * t2 - 1.0) / 6.0)
+
+
+@nb.njit(cache=True)
+def _interp_grad(x, y, ox, oy, dx, entry, g, out):
+    px = (x - ox) / dx
+    py = (y - oy) / dx
+    ci = min(int(px), CELLS - 1)
+    cj = min(int(py), CELLS - 1)
+    tx = px - ci
+    ty = py - cj
+    wx = _weights(tx)
+    wy = _weights(ty)
+    dwx = _dweights(tx)
+    dwy = _dweights(ty)
+    inv = 1.0 / dx
+    for c in range(12):
+        out[c] = 0.0
+    for q in range(4):
+        row = cj + q
+        for p in range(4):
+            col = ci + p
+            w = wx[p] * wy[q]
+            wdx = dwx[p] * wy[q] * inv
+            wdy = wx[p] * dwy[q] * inv
+            for fld in range(2):
+                vx = g[entry, row, col, 2 * fld]
+                vy = g[entry, row, col, 2 * fld + 1]
+                out[2 * fld] += w * vx
+                out[2 * fld + 1] += w * vy
+                o = 4 + 4 * fld
+                out[o] += wdx * vx
+                out[o + 1] += wdy * vx
+                out[o + 2] += wdx * vy
+                out[o + 3] += wdy * vy
+
+
+@nb.njit(cache=True)
+def grid_grad(x, y, f, a, g, i, out):
+    """Values and gradients from the grid interpolant (exact sum outside the grids)."""
+    x_min = f[N_DIRECT]
+    y_min = f[N_DIRECT + 1]
+    dx = f[N_DIRECT + 2]
+    nbx = int(f[N_DIRECT + 3])
+    nby = int(f[N_DIRECT + 4])
+    off1 = int(f[N_DIRECT + 5])
+    off2 = int(f[N_DIRECT + 6])
+    bsize = CELLS * dx
+    u = (x - x_min) / bsize
+    v = (y - y_min) / bsize
+    if not (u >= 0.0 and v >= 0.0 and u < nbx and v < nby):
+        fx_min = f[N_DIRECT + 7]
+        fy_min = f[N_DIRECT + 8]
+        dx = f[N_DIRECT + 9]
+        fnbx = int(f[N_DIRECT + 10])
+        fnby = int(f[N_DIRECT + 11])
+        bsize = CELLS * dx
+        u = (x - fx_min) / bsize
+        v = (y - fy_min) / bsize
+        if not (u >= 0.0 and v >= 0.0 and u < fnbx and v < fnby):
+            direct_grad(x, y, f, a, out)
+            return
+        bi = int(u)
+        bj = int(v)
+        entry = i[0, int(f[N_DIRECT + 12]) + bj * fnbx + bi]
+        _interp_grad(x, y, fx_min + bi * bsize, fy_min + bj * bsize, dx, entry, g, out)
+        return
+    bi = int(u)
+    bj = int(v)
+    ox = x_min + bi * bsize
+    oy = y_min + bj * bsize
+    entry = i[0, bj * nbx + bi]
+    if entry < 0:  # level 1
+        bsize /= SPLIT1
+        dx /= SPLIT1
+        si = min(int((x - ox) / bsize), SPLIT1 - 1)
+        sj = min(int((y - oy) / bsize), SPLIT1 - 1)
+        ox += si * bsize
+        oy += sj * bsize
+        entry = i[0, off1 + (-entry - 1) * SPLIT1 * SPLIT1 + sj * SPLIT1 + si]
+        if entry < 0:  # level 2
+            bsize /= SPLIT2
+            dx /= SPLIT2
+            si = min(int((x - ox) / bsize), SPLIT2 - 1)
+            sj = min(int((y - oy) / bsize), SPLIT2 - 1)
+            ox += si * bsize
+            oy += sj * bsize
+            entry = i[0, off2 + (-entry - 1) * SPLIT2 * SPLIT2 + sj * SPLIT2 + si]
+    _interp_grad(x, y, ox, oy, dx, entry, g, out)
+
+
+@nb.njit(cache=True)
+def linear_grad(x, y, f, out):
+    out[0] = f[0] * x + f[1] * y + f[4]
+    out[1] = f[2] * x + f[3] * y + f[5]
+    out[2] = f[6] * x + f[7] * y + f[10]
+    out[3] = f[8] * x + f[9] * y + f[11]
+    out[4] = f[0]
+    out[5] = f[1]
+    out[6] = f[2]
+    out[7] = f[3]
+    out[8] = f[6]
+    out[9] = f[7]
+    out[10] = f[8]
+    out[11] = f[9]
+
+
+@nb.njit(cache=True)
+def basis_grad_at(x, y, kind, f, a, g, i, out):
+    """Write v_c, v_b, ∇v_c, ∇v_b at one point into ``out`` (12,) for any evaluator kind."""
+    if kind == KIND_GRID:
+        grid_grad(x, y, f, a, g, i, out)
+    elif kind == KIND_LINEAR:
+        linear_grad(x, y, f, out)
+    else:
+        direct_grad(x, y, f, a, out)
+
+
+@nb.njit(parallel=True, cache=True)
+def _grad_many(pts, kind, f, a, g, i, out):
+    for j in nb.prange(pts.shape[0]):
+        basis_grad_at(pts[j, 0], pts[j, 1], kind, f, a, g, i, out[j])
+
+
+def basis_gradients(evaluator, points) -> np.ndarray:
+    """(M, 12) values and gradients of v_c, v_b at (M, 2) points through the compiled path."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+    out = np.empty((len(pts), 12))
+    kind, f, a, g, i = evaluator.pack()
+    _grad_many(pts, kind, f, a, g, i, out)
+    return out

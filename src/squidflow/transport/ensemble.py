@@ -1,0 +1,421 @@
+"""Ensembles of swimming bacteria: the nominal run and the batch path (MODEL.md §11).
+
+:func:`simulate_motile` is what :func:`squidflow.simulate` runs when
+``motility.enabled``; :func:`simulate_motile_batch` is what
+:func:`squidflow.transport.simulate_batch` runs.  Each parameter set gets
+``motility.realisations`` independent realisations of its 50 bacteria; every
+(set, realisation, bacterium) is one compiled task with its own random key
+(:mod:`squidflow.transport.sde`), so the results are bit-identical for any
+thread count, batch split, executor or resume.
+
+Per realisation r: τ_tot(r) = mean over bacteria of the total time in the zone,
+τ_max(r) = max over bacteria of the longest stay (MODEL.md §5).  Reported: their
+means over realisations, the standard errors (sample standard deviation /
+√n_real; NaN for one realisation), the per-realisation values and the exited
+fraction (bacteria that left through the inlet row or the open top before T,
+over all realisations).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from ..cavity import breathing
+from ..cavity.flow import CavityFlow, build_flow
+from ..config import Config
+from . import motile as MO
+from .batch import BatchResult, validate_batch_params
+from .run import (EVENT_CAPACITY, TransportError, TransportResult, check_starts, horizon, kernel_setup,
+                  sample_times, start_positions, validate_params)
+
+__all__ = ["MotileBatchResult", "MotileResult", "motility_rows", "run_swimmers", "simulate_motile",
+           "simulate_motile_batch", "task_keys", "wall_segments"]
+
+STATUS_TEXT = {MO.OK: "ok", MO.MAX_STEPS: "step budget exhausted", MO.NON_FINITE: "non-finite state"}
+
+
+# ----------------------------------------------------------------------------- inputs
+def wall_segments(geometry) -> np.ndarray:
+    """(6, 4) wall segments (x_a, y_a, x_b, y_b): both side walls (the inlet row and the top are open)."""
+    segs = []
+    for poly in geometry.wall_polylines():
+        for p, q in zip(poly[:-1], poly[1:]):
+            segs.append([p[0], p[1], q[0], q[1]])
+    return np.ascontiguousarray(segs, dtype=np.float64)
+
+
+def exit_bounds(geometry) -> tuple[float, float]:
+    """y below which a bacterium has left through the inlet row, and above which through the open top."""
+    return 0.0, float(geometry.right_wall[-1, 1])
+
+
+def check_motility(cfg: Config) -> None:
+    """Settings the motile path does not support are refused here, once."""
+    if cfg["metrics.method"] != "continuous":
+        raise ValueError(f"motility.enabled = true needs metrics.method = 'continuous', got "
+                         f"{cfg['metrics.method']!r} (the sampled metrics of MODEL.md §10 are for passive bacteria)")
+    if cfg["transport.integration"] != "independent":
+        raise ValueError(f"motility.enabled = true needs transport.integration = 'independent', got "
+                         f"{cfg['transport.integration']!r}")
+
+
+def motility_rows(cfg: Config, n_sets: int = 1, *, geometry=None, varying: Mapping[str, np.ndarray] | None = None,
+                  level: int = 0) -> np.ndarray:
+    """(n_sets, N_MP) motility parameter rows from ``[motility]``, with per-set ``varying`` columns.
+
+    ``varying`` maps keys of :data:`squidflow.transport.motile.VARYING` (e.g.
+    ``swim_speed``, ``rotational_diffusion``) to arrays of length ``n_sets``;
+    each value is checked like the config key.
+    """
+    mo = cfg.section("motility")
+    B = (mo["aspect_ratio"] ** 2 - 1.0) / (mo["aspect_ratio"] ** 2 + 1.0)
+    y_lo, y_hi = exit_bounds(geometry) if geometry is not None else (-math.inf, math.inf)
+    row = np.zeros(MO.N_MP)
+    row[MO.MP_V] = mo["swim_speed"]
+    row[MO.MP_DR] = mo["rotational_diffusion"]
+    row[MO.MP_DT] = mo["translational_diffusion"]
+    row[MO.MP_LF] = mo["forward_rate"]
+    row[MO.MP_LB] = mo["backward_rate"]
+    row[MO.MP_COS] = mo["tumble_mean_cosine"]
+    row[MO.MP_FLICK] = math.radians(mo["flick_angle_deg"])
+    row[MO.MP_B] = B
+    row[MO.MP_STRATEGY] = MO.STRATEGIES[mo["strategy"]]
+    row[MO.MP_ABSORB] = 1.0 if mo["absorbing"] else 0.0
+    row[MO.MP_YLO] = y_lo
+    row[MO.MP_YHI] = y_hi
+    row[MO.MP_DT0] = mo["time_step"]
+    if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= 20:
+        raise ValueError(f"level: got {level!r}; allowed: an integer 0..20 (step = motility.time_step / 2**level)")
+    row[MO.MP_LEVEL] = level
+    rows = np.tile(row, (n_sets, 1))
+    for key, values in (varying or {}).items():
+        if key not in MO.VARYING:
+            raise ValueError(f"motility parameter {key!r} cannot vary per set; allowed: {', '.join(MO.VARYING)}")
+        v = np.asarray(values, dtype=np.float64).reshape(-1)
+        if len(v) != n_sets:
+            raise ValueError(f"motility[{key!r}]: expected {n_sets} values, got {len(v)}")
+        bad = ~(np.isfinite(v) & (v >= 0))
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"motility[{key!r}]: row {r} has {v[r]!r}; allowed: a finite number >= 0")
+        rows[:, MO.VARYING[key]] = v
+    return np.ascontiguousarray(rows)
+
+
+def _content_ids(P: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """A 63-bit identity of each parameter set from its values (used when no set index is given)."""
+    import hashlib
+
+    out = np.empty(len(P), dtype=np.int64)
+    for s in range(len(P)):
+        blob = np.ascontiguousarray(P[s], dtype="<f8").tobytes() + np.ascontiguousarray(
+            rows[s, :MO.MP_DT0], dtype="<f8").tobytes()
+        out[s] = int.from_bytes(hashlib.sha256(blob).digest()[:8], "little") >> 1
+    return out
+
+
+def task_keys(seed: int, set_ids: np.ndarray, n_real: int, n_b: int) -> np.ndarray:
+    """(n_sets · n_real · n_b,) task keys in (set, realisation, bacterium) order."""
+    S, R, B = np.meshgrid(np.asarray(set_ids, dtype=np.int64), np.arange(n_real, dtype=np.int64),
+                          np.arange(n_b, dtype=np.int64), indexing="ij")
+    out = np.empty(S.size, dtype=np.uint64)
+    MO.task_keys(np.uint64(seed), S.ravel().astype(np.uint64), R.ravel().astype(np.uint64),
+                 B.ravel().astype(np.uint64), out)
+    return out
+
+
+def _mean_se(values: np.ndarray, axis: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    n = values.shape[axis]
+    mean = values.mean(axis=axis)
+    se = values.std(axis=axis, ddof=1) / math.sqrt(n) if n > 1 else np.full_like(mean, np.nan)
+    return mean, se
+
+
+def run_swimmers(pack, starts, params, rows, mp_index, keys, sample_t, *, centres, contact_r, k, zone_r,
+                 walls, rp, store=True, ev_cap=0, max_steps=10**8):
+    """The compiled tasks on raw arrays (any evaluator ``pack``; free space with no walls and far centres).
+
+    Returns (samples (n, m, 4) of x, y, θ, s; zone events (n, ev_cap); res_f (n, 4); res_i (n, 6)),
+    the layouts of :func:`squidflow.transport.motile.motile_tasks`.
+    """
+    kind, f, a, g, i = pack
+    n = len(starts)
+    samp = np.zeros((n, len(sample_t) if store else 0, 4))
+    ev_out = np.zeros((n, ev_cap))
+    res_f = np.zeros((n, 4))
+    res_i = np.zeros((n, 6), dtype=np.int64)
+    MO.motile_tasks(np.ascontiguousarray(starts, dtype=np.float64), np.ascontiguousarray(keys, dtype=np.uint64),
+                    np.ascontiguousarray(params, dtype=np.float64), np.ascontiguousarray(rows, dtype=np.float64),
+                    np.ascontiguousarray(mp_index, dtype=np.int64), np.ascontiguousarray(centres, dtype=np.float64),
+                    float(contact_r), float(k), float(zone_r), np.ascontiguousarray(walls, dtype=np.float64).reshape(-1, 4),
+                    float(rp), kind, f, a, g, i, np.ascontiguousarray(sample_t, dtype=np.float64), store, samp, ev_out,
+                    res_f, res_i, int(max_steps))
+    return samp, ev_out, res_f, res_i
+
+
+def _run_tasks(cfg, flow, evaluator, starts, params, rows, mp_index, keys, sample_t, store, ev_cap, level):
+    tr, met, pack, contact_r, zone_r, centres = kernel_setup(cfg, flow, evaluator)
+    samp, ev_out, res_f, res_i = run_swimmers(
+        pack, starts, params, rows, mp_index, keys, sample_t, centres=centres, contact_r=contact_r,
+        k=tr["contact_k"], zone_r=zone_r, walls=wall_segments(flow.geometry), rp=tr["particle_radius"],
+        store=store, ev_cap=ev_cap, max_steps=tr["max_steps"])
+    return samp, ev_out, res_f, res_i, zone_r, centres
+
+
+# ----------------------------------------------------------------------------- nominal
+@dataclass
+class MotileResult(TransportResult):
+    """An ensemble of swimming bacteria for one parameter set.
+
+    ``tau_tot_s`` and ``tau_max_s`` are the **ensemble means** over the
+    realisations; ``total_s``, ``longest_s``, ``positions``, ``events`` and the
+    raster belong to realisation 0 (one realisation, for the figures).
+
+    Extra attributes: ``realisations``; ``total_real``, ``longest_real`` (R, n);
+    ``tau_tot_real``, ``tau_max_real`` (R,); ``tau_tot_se_s``, ``tau_max_se_s``;
+    ``exit_time`` (R, n), NaN if the bacterium stayed; ``exit_kind`` (R, n): 0
+    stayed, 1 inlet, 2 top; ``exited_fraction``; ``headings`` (R, n, m) and
+    ``run_state`` (R, n, m) at ``times``; ``ensemble_positions`` (R, n, m, 2);
+    ``n_turns`` (R, n); ``n_contacts`` (R, n) hard-contact corrections.
+    """
+
+    realisations: int = 1
+    total_real: np.ndarray = None
+    longest_real: np.ndarray = None
+    tau_tot_real: np.ndarray = None
+    tau_max_real: np.ndarray = None
+    tau_tot_se_s: float = math.nan
+    tau_max_se_s: float = math.nan
+    exit_time: np.ndarray = None
+    exit_kind: np.ndarray = None
+    exited_fraction: float = 0.0
+    headings: np.ndarray = None
+    run_state: np.ndarray = None
+    ensemble_positions: np.ndarray = None
+    n_turns: np.ndarray = None
+    n_contacts: np.ndarray = None
+    motility: dict = field(default_factory=dict)
+
+    @property
+    def tau_tot_realisation0_s(self) -> float:
+        return float(self.tau_tot_real[0])
+
+    @property
+    def tau_max_realisation0_s(self) -> float:
+        return float(self.tau_max_real[0])
+
+    def metrics_dict(self) -> dict:
+        out = super().metrics_dict()
+        out["per_bacterium"]["note"] = "total_s, longest_s, n_steps: realisation 0; *_mean_s: over realisations"
+        out["per_bacterium"]["total_mean_s"] = self.total_real.mean(axis=0).tolist()
+        out["per_bacterium"]["longest_mean_s"] = self.longest_real.mean(axis=0).tolist()
+        out["per_bacterium"]["exited_fraction"] = np.isfinite(self.exit_time).mean(axis=0).tolist()
+
+        def num(v):
+            return None if not np.isfinite(v) else float(v)
+
+        out["ensemble"] = {
+            "realisations": int(self.realisations),
+            "tau_tot_mean_s": float(self.tau_tot_s),
+            "tau_tot_se_s": num(self.tau_tot_se_s),
+            "tau_max_mean_s": float(self.tau_max_s),
+            "tau_max_se_s": num(self.tau_max_se_s),
+            "tau_tot_per_realisation_s": self.tau_tot_real.tolist(),
+            "tau_max_per_realisation_s": self.tau_max_real.tolist(),
+            "exited_fraction": float(self.exited_fraction),
+            "exited_inlet_fraction": float(np.mean(self.exit_kind == MO.EXIT_INLET)),
+            "exited_top_fraction": float(np.mean(self.exit_kind == MO.EXIT_TOP)),
+            "turns_per_bacterium_mean": float(self.n_turns.mean()),
+            "hard_contact_corrections": int(self.n_contacts.sum()),
+        }
+        out["motility"] = dict(self.motility)
+        return out
+
+
+def simulate_motile(
+    cfg: Config,
+    *,
+    flow: CavityFlow | None = None,
+    params: Mapping[str, float] | None = None,
+    cycles: float | None = None,
+    output_interval: float | None = None,
+    steady: bool = False,
+    evaluator=None,
+    progress=None,
+    realisations: int | None = None,
+    level: int = 0,
+    set_index: int = 0,
+) -> MotileResult:
+    """An ensemble of swimming bacteria for one parameter set (MODEL.md §11); arguments as :func:`simulate`.
+
+    realisations : number of realisations (default ``motility.realisations``)
+    level : the Heun step is ``motility.time_step`` / 2**level (the step-size check)
+    set_index : the parameter-set index in the random key (0 for the nominal run)
+    """
+    t0 = time.perf_counter()
+    check_motility(cfg)
+    p = validate_params(cfg, params)
+    if flow is None:
+        flow = build_flow(cfg)
+    n_real = cfg["motility.realisations"] if realisations is None else realisations
+    if isinstance(n_real, bool) or not isinstance(n_real, (int, np.integer)) or n_real < 1:
+        raise ValueError(f"realisations: got {n_real!r}; allowed: an integer >= 1")
+    if isinstance(set_index, bool) or not isinstance(set_index, (int, np.integer)) or set_index < 0:
+        raise ValueError(f"set_index: got {set_index!r}; allowed: an integer >= 0")
+    tr = cfg.section("transport")
+    contact_r = flow.geometry.radius + tr["particle_radius"]
+    starts = start_positions(cfg, p["Y0"])
+    check_starts(flow, starts, contact_r)
+    T = horizon(cfg, p["omega"], cycles)
+    w = 0.0 if steady else breathing.angular_rate(p["omega"], cfg["breathing.convention"])
+    dt_out = output_interval if output_interval is not None else tr["output_interval"]
+    if not dt_out > 0:
+        raise ValueError(f"output_interval: got {dt_out!r}; allowed: a number > 0")
+    times = sample_times(T, dt_out)
+    nb_ = len(starts)
+    rows = motility_rows(cfg, 1, geometry=flow.geometry, level=level)
+    keys = task_keys(cfg["motility.seed"], np.array([set_index]), n_real, nb_)
+    n_tasks = n_real * nb_
+    all_starts = np.tile(starts, (n_real, 1))
+    task_params = np.tile([p["U_B"], p["U_C"], w, T], (n_tasks, 1))
+    setup_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    samp, ev_out, res_f, res_i, zone_r, centres = _run_tasks(
+        cfg, flow, evaluator, all_starts, task_params, rows, np.zeros(n_tasks, dtype=np.int64), keys, times,
+        True, EVENT_CAPACITY, level)
+    if progress is not None:
+        progress(nb_, nb_)
+    status = res_i[:, 3]
+    if np.any(status != MO.OK):
+        q = int(np.flatnonzero(status != MO.OK)[0])
+        raise TransportError(f"bacterium {q % nb_} of realisation {q // nb_} (start x = {all_starts[q, 0]:.3f} µm): "
+                             f"{STATUS_TEXT[int(status[q])]} at t = {res_f[q, 3]:.6g} s; no metrics were written")
+    if np.any(res_i[:, 2] > EVENT_CAPACITY):
+        raise TransportError(f"a bacterium crossed the zone boundary more than {EVENT_CAPACITY} times; "
+                             "the raster cannot be built")
+    shape = (n_real, nb_)
+    total = res_f[:, 0].reshape(shape)
+    longest = res_f[:, 1].reshape(shape)
+    tau_tot_real = total.mean(axis=1)
+    tau_max_real = longest.max(axis=1)
+    (tt_mean, mx_mean), (tt_se, mx_se) = zip(_mean_se(tau_tot_real), _mean_se(tau_max_real))
+    samp = samp.reshape(n_real, nb_, len(times), 4)
+    events = [ev_out[b, : res_i[b, 2]].copy() for b in range(nb_)]
+    exit_time = res_f[:, 2].reshape(shape)
+    simulate_s = time.perf_counter() - t1
+    return MotileResult(
+        params=p, horizon_s=T, starts=starts, total_s=total[0].copy(), longest_s=longest[0].copy(),
+        tau_tot_s=float(tt_mean), tau_max_s=float(mx_mean), times=times, positions=samp[0, :, :, :2].copy(),
+        events=events, n_steps=res_i[:nb_, 0].copy(), method="continuous", zone_radius=zone_r, centres=centres,
+        steady=steady, timing={"setup_s": setup_s, "simulate_s": simulate_s},
+        realisations=n_real, total_real=total, longest_real=longest, tau_tot_real=tau_tot_real,
+        tau_max_real=tau_max_real, tau_tot_se_s=float(tt_se), tau_max_se_s=float(mx_se), exit_time=exit_time,
+        exit_kind=res_i[:, 4].reshape(shape), exited_fraction=float(np.isfinite(exit_time).mean()),
+        headings=samp[..., 2], run_state=samp[..., 3].astype(np.int8), ensemble_positions=samp[..., :2],
+        n_turns=res_i[:, 1].reshape(shape), n_contacts=res_i[:, 5].reshape(shape),
+        motility=dict(cfg.section("motility"), realisations=n_real, level=level,
+                      step_s=cfg["motility.time_step"] / 2 ** level),
+    )
+
+
+# ----------------------------------------------------------------------------- batch
+@dataclass
+class MotileBatchResult(BatchResult):
+    """Ensemble metrics of a batch of parameter sets.
+
+    ``tau_tot_s`` and ``tau_max_s`` (n,) are the means over realisations;
+    ``tau_tot_real``, ``tau_max_real`` (n, R) the per-realisation values;
+    ``tau_tot_se_s``, ``tau_max_se_s`` (n,) the standard errors;
+    ``exited_fraction`` (n,); ``set_ids`` (n,) the set identities in the keys.
+    """
+
+    tau_tot_real: np.ndarray = None
+    tau_max_real: np.ndarray = None
+    tau_tot_se_s: np.ndarray = None
+    tau_max_se_s: np.ndarray = None
+    exited_fraction: np.ndarray = None
+    set_ids: np.ndarray = None
+    motility_rows: np.ndarray = None
+
+
+def simulate_motile_batch(
+    cfg: Config,
+    params,
+    *,
+    flow: CavityFlow,
+    evaluator=None,
+    realisations: int | None = None,
+    set_index=None,
+    motility: Mapping[str, np.ndarray] | None = None,
+    level: int = 0,
+) -> MotileBatchResult:
+    """Ensemble τ_tot and τ_max for each row of ``params`` (columns U_B, omega, U_C, Y0).
+
+    Parameters
+    ----------
+    realisations : per set (default ``motility.realisations``)
+    set_index : (n,) non-negative integer set indices for the random keys; by
+        default each set is identified by a hash of its parameter values, so a
+        set gets the same randomness in any batch, chunk or order
+    motility : per-set values of ``swim_speed``, ``rotational_diffusion``,
+        ``translational_diffusion``, ``forward_rate``, ``backward_rate``
+        (arrays of length n), for studies over the motility parameters
+    level : the step is ``motility.time_step`` / 2**level
+    """
+    t0 = time.perf_counter()
+    check_motility(cfg)
+    P = validate_batch_params(params)
+    n_sets = len(P)
+    nb_ = cfg["transport.n_bacteria"]
+    n_real = cfg["motility.realisations"] if realisations is None else realisations
+    if isinstance(n_real, bool) or not isinstance(n_real, (int, np.integer)) or n_real < 1:
+        raise ValueError(f"realisations: got {n_real!r}; allowed: an integer >= 1")
+    rows = motility_rows(cfg, n_sets, geometry=flow.geometry, varying=motility, level=level)
+    if set_index is None:
+        set_ids = _content_ids(P, rows)
+    else:
+        set_ids = np.asarray(set_index).reshape(-1)
+        if len(set_ids) != n_sets or not np.issubdtype(set_ids.dtype, np.integer) or np.any(set_ids < 0):
+            raise ValueError(f"set_index: expected {n_sets} non-negative integers, got {set_index!r}")
+        set_ids = set_ids.astype(np.int64)
+    conv = cfg["breathing.convention"]
+    T = np.array([horizon(cfg, om) for om in P[:, 1]])
+    w = np.array([breathing.angular_rate(om, conv) for om in P[:, 1]])
+    contact_r = flow.geometry.radius + cfg["transport.particle_radius"]
+    for Y0 in np.unique(P[:, 3]):
+        check_starts(flow, start_positions(cfg, Y0), contact_r)
+    starts = np.concatenate([np.tile(start_positions(cfg, P[s, 3]), (n_real, 1)) for s in range(n_sets)])
+    per_set = np.c_[P[:, 0], P[:, 2], w, T]
+    task_params = np.repeat(per_set, n_real * nb_, axis=0)
+    mp_index = np.repeat(np.arange(n_sets), n_real * nb_)
+    keys = task_keys(cfg["motility.seed"], set_ids, n_real, nb_)
+    _, _, res_f, res_i, _, _ = _run_tasks(cfg, flow, evaluator, starts, task_params, rows, mp_index, keys,
+                                          np.zeros(0), False, 0, level)
+    shape = (n_sets, n_real, nb_)
+    total = res_f[:, 0].reshape(shape)
+    longest = res_f[:, 1].reshape(shape)
+    tau_tot_real = total.mean(axis=2)
+    tau_max_real = longest.max(axis=2)
+    tt, tt_se = _mean_se(tau_tot_real)
+    mx, mx_se = _mean_se(tau_max_real)
+    exited = np.isfinite(res_f[:, 2]).reshape(shape).mean(axis=(1, 2))
+    status_t = res_i[:, 3].reshape(shape)
+    status = np.zeros(n_sets, dtype=np.int64)
+    messages = [""] * n_sets
+    for s in np.flatnonzero((status_t != 0).any(axis=(1, 2))):
+        r, b = (int(v[0]) for v in np.nonzero(status_t[s] != 0))
+        status[s] = status_t[s, r, b]
+        messages[s] = (f"bacterium {b} of realisation {r}: {STATUS_TEXT[int(status[s])]} at "
+                       f"t = {res_f.reshape(*shape, 4)[s, r, b, 3]:.6g} s")
+        for arr in (tt, mx, tt_se, mx_se):
+            arr[s] = np.nan
+    return MotileBatchResult(
+        params=P, tau_tot_s=tt, tau_max_s=mx, horizon_s=T, n_steps=res_i[:, 0].reshape(shape).sum(axis=(1, 2)),
+        status=status, message=messages, seconds=time.perf_counter() - t0, tau_tot_real=tau_tot_real,
+        tau_max_real=tau_max_real, tau_tot_se_s=tt_se, tau_max_se_s=mx_se, exited_fraction=exited,
+        set_ids=set_ids, motility_rows=rows)

@@ -1,0 +1,490 @@
+"""Swimming bacteria: compiled stochastic transport with turning events and hard contact (MODEL.md §11).
+
+State of a bacterium: position x, body axis θ with p = (cos θ, sin θ) and run
+state s = ±1 (swimming direction s p).  Between turning events
+
+    dx = [u(x, t) + v_s s p + c(x)] dt + √(2 D_t) dW
+    dθ = [ω_z/2 + B (E_xy cos 2θ − E_xx sin 2θ)] dt + √(2 D_r) dW_θ
+
+with u = U_C v_c + U_B a(t) v_b, ω_z and E its vorticity and strain
+(:mod:`squidflow.fields.gradients`), B = (r² − 1)/(r² + 1), and c the §4 push
+k (R + R_p − d) n̂ from the nearest appendage plus k (R_p − d) n̂ from every
+wall segment nearer than R_p.
+
+Integrator: stochastic Heun (the explicit order-2 weak scheme for additive
+noise of Kloeden & Platen 1992, §15.1), fixed step h = ``motility.time_step``
+/ 2^level; a step is cut at every turning event (exact exponential waiting
+times, drawn from the counter-based generator), at an exit and at the
+horizon, the pieces taking Brownian-bridge values of the step's increment
+(:mod:`squidflow.transport.sde`).  After every piece the hard contact moves a
+position inside an appendage's R + R_p, or nearer than R_p to a wall segment
+(or across it), back onto the contact distance along the normal.  Zone
+crossings are the exact roots on the piece's linear interpolant (the path of
+the scheme between its nodes), so the metrics are continuous in time as in
+§5.  Leaving through the inlet row (y < 0) or the open top (y above the
+narrow section) is an exit; with ``motility.absorbing`` the bacterium stops
+there (its metrics stop accruing, its saved position stays at the exit point).
+
+Turning events (rates in 1/s):
+
+* ``abp``: none;
+* ``run-tumble``: rate ``forward_rate``; the swimming direction turns by an
+  angle from a wrapped Cauchy law with mean cosine ``tumble_mean_cosine``
+  (0: a uniform new heading; negative: the wrapped Cauchy of |α| about π);
+* ``run-reverse``: s → −s (the body axis keeps θ, the swimming direction
+  turns by π) at ``forward_rate`` from forward runs, ``backward_rate`` from
+  backward runs;
+* ``run-reverse-flick``: a forward run ends in a reversal (rate
+  ``forward_rate``), a backward run in a flick (rate ``backward_rate``): s → +1
+  and the body axis turns by ±(π − φ_f), so the new swimming direction makes the
+  flick angle φ_f = ``flick_angle_deg`` with the backward one (random sign).
+
+Status codes as in :mod:`squidflow.transport.integrator` (0 ok, 1 step budget, 2 non-finite).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..fields.gradients import basis_grad_at
+from . import sde
+from .integrator import nearest_centre, zone_g
+
+STRATEGIES = {"abp": 0, "run-tumble": 1, "run-reverse": 2, "run-reverse-flick": 3}
+
+# columns of the per-set motility parameter rows
+MP_V, MP_DR, MP_DT, MP_LF, MP_LB, MP_COS, MP_FLICK, MP_B, MP_STRATEGY, MP_ABSORB, MP_YLO, MP_YHI, MP_DT0, \
+    MP_LEVEL = range(14)
+N_MP = 14
+#: keys of ``[motility]`` that may vary per parameter set (the columns they fill)
+VARYING = {"swim_speed": MP_V, "rotational_diffusion": MP_DR, "translational_diffusion": MP_DT,
+           "forward_rate": MP_LF, "backward_rate": MP_LB}
+
+OK, MAX_STEPS, NON_FINITE = 0, 1, 2
+EXIT_NONE, EXIT_INLET, EXIT_TOP = 0, 1, 2
+MAX_CONTACT_PASSES = 6
+
+
+# ----------------------------------------------------------------------------- model pieces
+@nb.njit(inline="always", cache=True)
+def _segment_closest(x, y, ax, ay, bx, by):
+    ex = bx - ax
+    ey = by - ay
+    tq = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+    tq = min(1.0, max(0.0, tq))
+    qx = ax + tq * ex
+    qy = ay + tq * ey
+    return qx, qy, math.sqrt((x - qx) ** 2 + (y - qy) ** 2)
+
+
+@nb.njit(inline="always", cache=True)
+def contact_push(x, y, centres, contact_r, k, walls, rp):
+    """§4 push from the nearest appendage plus k (R_p − d) n̂ from each wall segment nearer than R_p."""
+    px = 0.0
+    py = 0.0
+    m, d = nearest_centre(x, y, centres)
+    if d < contact_r and d > 0.0:
+        s = k * (contact_r - d) / d
+        px += s * (x - centres[m, 0])
+        py += s * (y - centres[m, 1])
+    for w in range(walls.shape[0]):
+        qx, qy, dw = _segment_closest(x, y, walls[w, 0], walls[w, 1], walls[w, 2], walls[w, 3])
+        if dw < rp and dw > 0.0:
+            s = k * (rp - dw) / dw
+            px += s * (x - qx)
+            py += s * (y - qy)
+    return px, py
+
+
+@nb.njit(inline="always", cache=True)
+def drift(t, x, y, th, s, U_B, U_C, w, mp, centres, contact_r, k, walls, rp, kind, f, a, g, i, buf):
+    """(dx/dt, dy/dt, dθ/dt) without noise."""
+    basis_grad_at(x, y, kind, f, a, g, i, buf)
+    wb = U_B * 0.5 * (1.0 + math.cos(w * t))
+    ux = U_C * buf[0] + wb * buf[2]
+    uy = U_C * buf[1] + wb * buf[3]
+    gxx = U_C * buf[4] + wb * buf[8]
+    gxy = U_C * buf[5] + wb * buf[9]  # ∂_y u_x
+    gyx = U_C * buf[6] + wb * buf[10]  # ∂_x u_y
+    gyy = U_C * buf[7] + wb * buf[11]
+    vort = gyx - gxy
+    exx = 0.5 * (gxx - gyy)
+    exy = 0.5 * (gxy + gyx)
+    px, py = contact_push(x, y, centres, contact_r, k, walls, rp)
+    vs = mp[MP_V] * s
+    c = math.cos(th)
+    sn = math.sin(th)
+    dth = 0.5 * vort + mp[MP_B] * (exy * (c * c - sn * sn) - exx * 2.0 * sn * c)
+    return ux + vs * c + px, uy + vs * sn + py, dth
+
+
+@nb.njit(cache=True)
+def hard_contact(xo, yo, xn, yn, centres, contact_r, walls, rp):
+    """Move (xn, yn) back onto the contact distance of appendages (R + R_p) and wall segments (R_p).
+
+    A path from (xo, yo) that crosses a wall segment is put back on the old
+    side.  Returns (x, y, number of corrections).
+    """
+    n_fix = 0
+    for _ in range(MAX_CONTACT_PASSES):
+        changed = False
+        m, d = nearest_centre(xn, yn, centres)
+        if d < contact_r:
+            cx = centres[m, 0]
+            cy = centres[m, 1]
+            if d > 0.0:
+                xn = cx + (xn - cx) * contact_r / d
+                yn = cy + (yn - cy) * contact_r / d
+            else:
+                do = math.sqrt((xo - cx) ** 2 + (yo - cy) ** 2)
+                xn = cx + (xo - cx) * contact_r / do
+                yn = cy + (yo - cy) * contact_r / do
+            changed = True
+        for q in range(walls.shape[0]):
+            ax = walls[q, 0]
+            ay = walls[q, 1]
+            bx = walls[q, 2]
+            by = walls[q, 3]
+            ex = bx - ax
+            ey = by - ay
+            L = math.sqrt(ex * ex + ey * ey)
+            so = ex * (yo - ay) - ey * (xo - ax)
+            sn = ex * (yn - ay) - ey * (xn - ax)
+            crossed = False
+            if so * sn < 0.0:
+                lam = so / (so - sn)
+                ix = xo + lam * (xn - xo)
+                iy = yo + lam * (yn - yo)
+                mu = ((ix - ax) * ex + (iy - ay) * ey) / (L * L)
+                crossed = mu >= 0.0 and mu <= 1.0
+            qx, qy, dn = _segment_closest(xn, yn, ax, ay, bx, by)
+            if crossed or dn < rp:
+                if crossed or dn == 0.0:
+                    sg = 1.0 if so > 0.0 else -1.0
+                    nx = -ey / L * sg
+                    ny = ex / L * sg
+                else:
+                    nx = (xn - qx) / dn
+                    ny = (yn - qy) / dn
+                xn = qx + rp * nx
+                yn = qy + rp * ny
+                changed = True
+        if not changed:
+            break
+        n_fix += 1
+    return xn, yn, n_fix
+
+
+@nb.njit(cache=True)
+def _zone_roots(x0, y0, x1, y1, centres, zone_r, roots):
+    """Fractions θ ∈ (0, 1) where the segment meets a zone circle; returns their count (sorted)."""
+    dx = x1 - x0
+    dy = y1 - y0
+    aa = dx * dx + dy * dy
+    n = 0
+    if aa == 0.0:
+        return 0
+    for m in range(centres.shape[0]):
+        ox = x0 - centres[m, 0]
+        oy = y0 - centres[m, 1]
+        b = dx * ox + dy * oy
+        c = ox * ox + oy * oy - zone_r * zone_r
+        disc = b * b - aa * c
+        if disc <= 0.0:
+            continue
+        sq = math.sqrt(disc)
+        for r in ((-b - sq) / aa, (-b + sq) / aa):
+            if r > 0.0 and r < 1.0:
+                roots[n] = r
+                n += 1
+    # insertion sort
+    for p in range(1, n):
+        v = roots[p]
+        q = p - 1
+        while q >= 0 and roots[q] > v:
+            roots[q + 1] = roots[q]
+            q -= 1
+        roots[q + 1] = v
+    return n
+
+
+@nb.njit(cache=True)
+def zone_segment(x0, y0, x1, y1, t0, ell, inside, t_entry, total, longest, n_ev, ev_out, centres, zone_r,
+                 roots):
+    """Zone entries/exits on the straight piece from (x0, y0) at t0 to (x1, y1) at t0 + ell."""
+    L = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+    g1 = zone_g(x1, y1, centres, zone_r)
+    if L == 0.0:
+        return inside, t_entry, total, longest, n_ev
+    g0 = zone_g(x0, y0, centres, zone_r)
+    if abs(g0) > L and abs(g1) > L:  # g is 1-Lipschitz: no crossing on this piece
+        return inside, t_entry, total, longest, n_ev
+    n = _zone_roots(x0, y0, x1, y1, centres, zone_r, roots)
+    for p in range(n):
+        th_next = roots[p + 1] if p + 1 < n else 1.0
+        tm = 0.5 * (roots[p] + th_next)
+        now = zone_g(x0 + tm * (x1 - x0), y0 + tm * (y1 - y0), centres, zone_r) <= 0.0
+        if now != inside:
+            tc = t0 + roots[p] * ell
+            if now:
+                t_entry = tc
+            else:
+                dur = tc - t_entry
+                total += dur
+                if dur > longest:
+                    longest = dur
+            if n_ev < ev_out.shape[0]:
+                ev_out[n_ev] = tc
+            n_ev += 1
+            inside = now
+    return inside, t_entry, total, longest, n_ev
+
+
+@nb.njit(inline="always", cache=True)
+def _rate(mp, s):
+    strat = int(mp[MP_STRATEGY])
+    if strat == 0:
+        return 0.0
+    if strat == 1:
+        return mp[MP_LF]
+    return mp[MP_LF] if s > 0 else mp[MP_LB]
+
+
+@nb.njit(inline="always", cache=True)
+def _waiting(key, n_ev, rate):
+    if rate <= 0.0:
+        return math.inf
+    return -math.log(sde.uniform(key, sde.STREAM_EVENT_TIME, n_ev)) / rate
+
+
+@nb.njit(inline="always", cache=True)
+def _turn(key, n_ev, th, s, mp):
+    """Apply turning event number ``n_ev``: returns the new (θ, s)."""
+    strat = int(mp[MP_STRATEGY])
+    if strat == 1:  # run-tumble: wrapped Cauchy turn with mean cosine α
+        alpha = mp[MP_COS]
+        rho = abs(alpha)
+        u = sde.uniform(key, sde.STREAM_EVENT_TURN, 2 * n_ev)
+        phi = 2.0 * math.atan((1.0 - rho) / (1.0 + rho) * math.tan(math.pi * (u - 0.5)))
+        if alpha < 0.0:
+            phi += math.pi
+        return th + phi, s
+    if strat == 2:  # run-reverse
+        return th, -s
+    # run-reverse-flick
+    if s > 0:
+        return th, -1.0
+    sign = 1.0 if sde.uniform(key, sde.STREAM_EVENT_TURN, 2 * n_ev + 1) < 0.5 else -1.0
+    return th + sign * (math.pi - mp[MP_FLICK]), 1.0
+
+
+# ----------------------------------------------------------------------------- one bacterium
+@nb.njit(cache=True)
+def motile_one(x0, y0, key, T, U_B, U_C, w, mp, centres, contact_r, k, zone_r, walls, rp, kind, f, a, g, i,
+               sample_t, store, samp, ev_out, max_steps):
+    """Integrate one swimmer over [0, T].
+
+    ``samp`` (m, 4) receives x, y, θ, s at ``sample_t`` when ``store``; ``ev_out``
+    the zone entry/exit times.  Returns (total, longest, t_exit, t_end, n_steps,
+    n_turns, n_zone_events, status, exit_kind, n_contacts); t_exit is NaN if the
+    bacterium never left (with a non-absorbing exit, the first exit).
+    """
+    buf = np.empty(12)
+    roots = np.empty(2 * centres.shape[0] + 2)
+    dt0 = mp[MP_DT0]
+    level = int(mp[MP_LEVEL])
+    h = dt0 / (1 << level)
+    sx = math.sqrt(2.0 * mp[MP_DT])
+    sth = math.sqrt(2.0 * mp[MP_DR])
+    absorbing = mp[MP_ABSORB] > 0.0
+    y_lo = mp[MP_YLO]
+    y_hi = mp[MP_YHI]
+
+    x = x0
+    y = y0
+    th = 2.0 * math.pi * sde.uniform(key, sde.STREAM_INITIAL, 0)
+    s = 1.0
+    n_turn = 0
+    t_event = _waiting(key, 0, _rate(mp, s))
+    gz = zone_g(x, y, centres, zone_r)
+    inside = gz <= 0.0
+    t_entry = 0.0
+    total = 0.0
+    longest = 0.0
+    n_zev = 0
+    if inside:
+        if n_zev < ev_out.shape[0]:
+            ev_out[0] = 0.0
+        n_zev = 1
+    m = sample_t.shape[0]
+    js = 0
+    while js < m and sample_t[js] <= 0.0:
+        if store:
+            samp[js, 0] = x
+            samp[js, 1] = y
+            samp[js, 2] = th
+            samp[js, 3] = s
+        js += 1
+    t_exit = math.nan
+    exit_kind = EXIT_NONE
+    alive = True
+    status = OK
+    n_steps = 0
+    n_fix = 0
+    t = 0.0
+    n_total = int(math.ceil(T / h - 1e-9))
+    for kstep in range(n_total):
+        if not alive or status != OK:
+            break
+        t0 = kstep * h
+        t1 = min((kstep + 1) * h, T)
+        if kstep == n_total - 1:
+            t1 = T
+        if t1 <= t0:
+            break
+        Rx = sde.brownian_increment(key, 0, kstep, level, dt0)
+        Ry = sde.brownian_increment(key, 1, kstep, level, dt0)
+        Rt = sde.brownian_increment(key, 2, kstep, level, dt0)
+        r = h
+        tc = t0
+        piece = 0
+        while tc < t1:
+            if n_steps >= max_steps:
+                status = MAX_STEPS
+                break
+            is_event = t_event < t1
+            tn = t_event if is_event else t1
+            if tn < tc:
+                tn = tc
+            ell = tn - tc
+            full = (not is_event) and t1 == (kstep + 1) * h
+            if full:
+                dWx, dWy, dWt = Rx, Ry, Rt
+            else:
+                cnt = (np.uint64(kstep) << np.uint64(20)) | np.uint64(min(piece, 1048575))
+                dWx = sde.bridge_piece(key, 0, cnt, Rx, r, ell)
+                dWy = sde.bridge_piece(key, 1, cnt, Ry, r, ell)
+                dWt = sde.bridge_piece(key, 2, cnt, Rt, r, ell)
+            # stochastic Heun
+            ax0, ay0, at0 = drift(tc, x, y, th, s, U_B, U_C, w, mp, centres, contact_r, k, walls, rp,
+                                  kind, f, a, g, i, buf)
+            xp = x + ax0 * ell + sx * dWx
+            yp = y + ay0 * ell + sx * dWy
+            tp = th + at0 * ell + sth * dWt
+            ax1, ay1, at1 = drift(tn, xp, yp, tp, s, U_B, U_C, w, mp, centres, contact_r, k, walls, rp,
+                                  kind, f, a, g, i, buf)
+            xn = x + 0.5 * (ax0 + ax1) * ell + sx * dWx
+            yn = y + 0.5 * (ay0 + ay1) * ell + sx * dWy
+            thn = th + 0.5 * (at0 + at1) * ell + sth * dWt
+            n_steps += 1
+            if not (math.isfinite(xn) and math.isfinite(yn) and math.isfinite(thn)):
+                status = NON_FINITE
+                break
+            xn, yn, nf = hard_contact(x, y, xn, yn, centres, contact_r, walls, rp)
+            n_fix += nf
+            # exit through the inlet row or the open top
+            frac = 1.0
+            kind_now = EXIT_NONE
+            if yn < y_lo and not (y < y_lo):
+                kind_now = EXIT_INLET
+                frac = (y - y_lo) / (y - yn)
+            elif yn > y_hi and not (y > y_hi):
+                kind_now = EXIT_TOP
+                frac = (y_hi - y) / (yn - y)
+            if kind_now != EXIT_NONE and exit_kind == EXIT_NONE:
+                exit_kind = kind_now
+                t_exit = tc + frac * ell
+            stop = kind_now != EXIT_NONE and absorbing
+            if stop:
+                xe = x + frac * (xn - x)
+                ye = y + frac * (yn - y)
+                te = th + frac * (thn - th)
+                ell_e = frac * ell
+            else:
+                xe = xn
+                ye = yn
+                te = thn
+                ell_e = ell
+            inside, t_entry, total, longest, n_zev = zone_segment(
+                x, y, xe, ye, tc, ell_e, inside, t_entry, total, longest, n_zev, ev_out, centres, zone_r, roots)
+            t_piece_end = tc + ell_e if stop else tn
+            while js < m and sample_t[js] <= t_piece_end:
+                if store:
+                    q = (sample_t[js] - tc) / ell if ell > 0.0 else 1.0
+                    q = min(1.0, max(0.0, q))
+                    if stop:
+                        q = min(q, frac)
+                    samp[js, 0] = x + q * (xn - x)
+                    samp[js, 1] = y + q * (yn - y)
+                    samp[js, 2] = th + q * (thn - th)
+                    samp[js, 3] = s
+                js += 1
+            if stop:
+                x = xe
+                y = ye
+                th = te
+                t = t_exit
+                alive = False
+                break
+            x = xn
+            y = yn
+            th = thn
+            Rx -= dWx
+            Ry -= dWy
+            Rt -= dWt
+            r -= ell
+            tc = tn
+            t = tn
+            piece += 1
+            if is_event:
+                th, s = _turn(key, n_turn, th, s, mp)
+                n_turn += 1
+                t_event = tn + _waiting(key, n_turn, _rate(mp, s))
+    if inside:  # a stay still running at the end (or at the exit) counts up to it
+        dur = t - t_entry
+        total += dur
+        if dur > longest:
+            longest = dur
+    while js < m:  # after an absorbing exit the position stays at the exit point
+        if store:
+            samp[js, 0] = x
+            samp[js, 1] = y
+            samp[js, 2] = th
+            samp[js, 3] = s
+        js += 1
+    return total, longest, t_exit, t, n_steps, n_turn, n_zev, status, exit_kind, n_fix
+
+
+@nb.njit(parallel=True, cache=True)
+def motile_tasks(starts, keys, params, mp_rows, mp_index, centres, contact_r, k, zone_r, walls, rp,
+                 kind, f, a, g, i, sample_t, store, samp, ev_out, res_f, res_i, max_steps):
+    """Independent swimmers in parallel.
+
+    starts (n, 2); keys (n,) uint64 task keys; params (n, 4): U_B, U_C, w, T;
+    mp_rows (s, N_MP) motility rows, mp_index (n,) row of each task;
+    samp (n, m, 4); ev_out (n, n_ev); res_f (n, 4): total, longest, t_exit, t_end;
+    res_i (n, 6): n_steps, n_turns, n_zone_events, status, exit_kind, n_contacts.
+    """
+    for q in nb.prange(starts.shape[0]):
+        r = motile_one(starts[q, 0], starts[q, 1], keys[q], params[q, 3], params[q, 0], params[q, 1],
+                       params[q, 2], mp_rows[mp_index[q]], centres, contact_r, k, zone_r, walls, rp,
+                       kind, f, a, g, i, sample_t, store, samp[q], ev_out[q], max_steps)
+        res_f[q, 0] = r[0]
+        res_f[q, 1] = r[1]
+        res_f[q, 2] = r[2]
+        res_f[q, 3] = r[3]
+        res_i[q, 0] = r[4]
+        res_i[q, 1] = r[5]
+        res_i[q, 2] = r[6]
+        res_i[q, 3] = r[7]
+        res_i[q, 4] = r[8]
+        res_i[q, 5] = r[9]
+
+
+@nb.njit(parallel=True, cache=True)
+def task_keys(seed, set_ids, real, bact, out):
+    for q in nb.prange(set_ids.shape[0]):
+        out[q] = sde.task_key(seed, set_ids[q], real[q], bact[q])
