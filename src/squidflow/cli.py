@@ -49,8 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("flow", help=COMMANDS["flow"], description=COMMANDS["flow"])
     _add_config_args(p, "results/flow")
     p = sub.add_parser("check", help=COMMANDS["check"], description=COMMANDS["check"])
-    p.add_argument("which", choices=("tolerance", "evaluator", "all"),
-                   help="tolerance: the 100x check; evaluator: the three grid gates; all: both")
+    p.add_argument("which", choices=("tolerance", "evaluator", "motile", "all"),
+                   help="tolerance: the 100x check; evaluator: the three grid gates; motile: the gradient gate "
+                        "and the step-halving check of the swimming bacteria (MODEL.md §11); all: every check")
     _add_config_args(p, "results/check")
     p.add_argument("--n-points", type=int, default=10_000, help="random points for the velocity gate")
     p.add_argument("--n-sets", type=int, default=32, help="random parameter sets for the metric gate")

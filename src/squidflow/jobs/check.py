@@ -35,6 +35,15 @@ def check_job(cfg: Config, out_dir: Path, which: str, *, n_points: int = 10_000,
             ("evaluator_random", lambda: checks.evaluator_random_check(cfg, flow=flow, grid=grid,
                                                                        n_sets=n_sets)),
         ]
+    if which in ("motile", "all"):  # MODEL.md §11 (docs/motility.md)
+        from .. import motile_checks
+
+        grid = own if own.name == "grid" else build_evaluator(
+            cfg.with_overrides({"flow.evaluator": "grid"}), flow, verbose)
+        runs += [
+            ("motile_gradients", lambda: motile_checks.gradient_point_check(cfg, flow=flow, grid=grid)),
+            ("motile_step", lambda: motile_checks.step_check(cfg, flow=flow, evaluator=own)),
+        ]
     ok = True
     for name, run in runs:
         with stage(f"check {name}", verbose):
