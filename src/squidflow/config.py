@@ -222,6 +222,7 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "flick_angle_deg": _f(0.0, 180.0),
         "aspect_ratio": _pos(),
         "absorbing": _BOOL,
+        "hard_contact": _BOOL,
         "realisations": _i(1, 10**6),
         "seed": _i(0, 2**63 - 1),
         "time_step": _f(1e-7, 1.0),

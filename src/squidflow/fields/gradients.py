@@ -40,7 +40,7 @@ __all__ = ["basis_grad_at", "basis_gradients", "stokeslet_derivatives"]
 _INV4PI = 1.0 / (4.0 * math.pi)
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def stokeslet_derivatives(r2, eps, blob):
     """A, B and their s-derivatives divided by s (A'/s, B'/s) at squared distance r2."""
     e2 = eps * eps
@@ -96,7 +96,7 @@ def direct_grad(x, y, f, a, out):
     out[10] -= f[7]
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def _dweights(t):
     """d/dt of the cubic Lagrange weights of :func:`squidflow.fields.grid._weights`."""
     t2 = t * t

@@ -88,6 +88,7 @@ def motility_rows(cfg: Config, n_sets: int = 1, *, geometry=None, varying: Mappi
     row[MO.MP_ABSORB] = 1.0 if mo["absorbing"] else 0.0
     row[MO.MP_YLO] = y_lo
     row[MO.MP_YHI] = y_hi
+    row[MO.MP_HARD] = 1.0 if mo["hard_contact"] else 0.0
     row[MO.MP_DT0] = mo["time_step"]
     if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= 20:
         raise ValueError(f"level: got {level!r}; allowed: an integer 0..20 (step = motility.time_step / 2**level)")

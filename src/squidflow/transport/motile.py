@@ -56,9 +56,9 @@ from .integrator import nearest_centre, zone_g
 STRATEGIES = {"abp": 0, "run-tumble": 1, "run-reverse": 2, "run-reverse-flick": 3}
 
 # columns of the per-set motility parameter rows
-MP_V, MP_DR, MP_DT, MP_LF, MP_LB, MP_COS, MP_FLICK, MP_B, MP_STRATEGY, MP_ABSORB, MP_YLO, MP_YHI, MP_DT0, \
-    MP_LEVEL = range(14)
-N_MP = 14
+MP_V, MP_DR, MP_DT, MP_LF, MP_LB, MP_COS, MP_FLICK, MP_B, MP_STRATEGY, MP_ABSORB, MP_YLO, MP_YHI, MP_HARD, \
+    MP_DT0, MP_LEVEL = range(15)
+N_MP = 15
 #: keys of ``[motility]`` that may vary per parameter set (the columns they fill)
 VARYING = {"swim_speed": MP_V, "rotational_diffusion": MP_DR, "translational_diffusion": MP_DT,
            "forward_rate": MP_LF, "backward_rate": MP_LB}
@@ -69,7 +69,7 @@ MAX_CONTACT_PASSES = 6
 
 
 # ----------------------------------------------------------------------------- model pieces
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def _segment_closest(x, y, ax, ay, bx, by):
     ex = bx - ax
     ey = by - ay
@@ -80,7 +80,7 @@ def _segment_closest(x, y, ax, ay, bx, by):
     return qx, qy, math.sqrt((x - qx) ** 2 + (y - qy) ** 2)
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def contact_push(x, y, centres, contact_r, k, walls, rp):
     """§4 push from the nearest appendage plus k (R_p − d) n̂ from each wall segment nearer than R_p."""
     px = 0.0
@@ -99,7 +99,7 @@ def contact_push(x, y, centres, contact_r, k, walls, rp):
     return px, py
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def drift(t, x, y, th, s, U_B, U_C, w, mp, centres, contact_r, k, walls, rp, kind, f, a, g, i, buf):
     """(dx/dt, dy/dt, dθ/dt) without noise."""
     basis_grad_at(x, y, kind, f, a, g, i, buf)
@@ -243,7 +243,7 @@ def zone_segment(x0, y0, x1, y1, t0, ell, inside, t_entry, total, longest, n_ev,
     return inside, t_entry, total, longest, n_ev
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def _rate(mp, s):
     strat = int(mp[MP_STRATEGY])
     if strat == 0:
@@ -253,14 +253,14 @@ def _rate(mp, s):
     return mp[MP_LF] if s > 0 else mp[MP_LB]
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def _waiting(key, n_ev, rate):
     if rate <= 0.0:
         return math.inf
     return -math.log(sde.uniform(key, sde.STREAM_EVENT_TIME, n_ev)) / rate
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def _turn(key, n_ev, th, s, mp):
     """Apply turning event number ``n_ev``: returns the new (θ, s)."""
     strat = int(mp[MP_STRATEGY])
@@ -300,6 +300,7 @@ def motile_one(x0, y0, key, T, U_B, U_C, w, mp, centres, contact_r, k, zone_r, w
     sx = math.sqrt(2.0 * mp[MP_DT])
     sth = math.sqrt(2.0 * mp[MP_DR])
     absorbing = mp[MP_ABSORB] > 0.0
+    hard = mp[MP_HARD] > 0.0
     y_lo = mp[MP_YLO]
     y_hi = mp[MP_YHI]
 
@@ -383,8 +384,9 @@ def motile_one(x0, y0, key, T, U_B, U_C, w, mp, centres, contact_r, k, zone_r, w
             if not (math.isfinite(xn) and math.isfinite(yn) and math.isfinite(thn)):
                 status = NON_FINITE
                 break
-            xn, yn, nf = hard_contact(x, y, xn, yn, centres, contact_r, walls, rp)
-            n_fix += nf
+            if hard:
+                xn, yn, nf = hard_contact(x, y, xn, yn, centres, contact_r, walls, rp)
+                n_fix += nf
             # exit through the inlet row or the open top
             frac = 1.0
             kind_now = EXIT_NONE

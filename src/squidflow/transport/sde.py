@@ -56,9 +56,10 @@ STREAM_W0 = 16  # + component: level-0 increments, counter: interval index
 STREAM_LEVEL = 32  # + 3 · level + component: bridge halvings, counter: interval index
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def mix64(z):
     """SplitMix64 finaliser (a bijection of uint64)."""
+    z = np.uint64(z)
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
     return z ^ (z >> _S31)
@@ -73,19 +74,19 @@ def task_key(seed, set_index, realisation, bacterium):
     return mix64(k + GOLDEN * (np.uint64(bacterium) + _ONE))
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def draw_u64(key, stream, counter):
-    h = mix64(key + GOLDEN * (np.uint64(stream) + _ONE))
+    h = mix64(np.uint64(key) + GOLDEN * (np.uint64(stream) + _ONE))
     return mix64(h + GOLDEN * (np.uint64(counter) + _ONE))
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def uniform(key, stream, counter):
     """Uniform in the open interval (0, 1)."""
     return ((draw_u64(key, stream, counter) >> _S11) + 0.5) * _INV53
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def normal(key, stream, counter):
     """Standard normal (Box–Muller on counters 2c and 2c + 1)."""
     c = np.uint64(counter) * _TWO
@@ -113,7 +114,7 @@ def brownian_increment(key, comp, k, level, dt0):
     return D
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def bridge_piece(key, comp, counter, R, r, ell):
     """Increment over the next ``ell`` of a Brownian bridge with remaining increment R over length r."""
     if ell >= r:
