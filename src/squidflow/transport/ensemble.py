@@ -103,7 +103,7 @@ def motility_rows(cfg: Config, n_sets: int = 1, *, geometry=None, varying: Mappi
         bad = ~(np.isfinite(v) & (v >= 0))
         if bad.any():
             r = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"motility[{key!r}]: row {r} has {v[r]!r}; allowed: a finite number >= 0")
+            raise ValueError(f"motility[{key!r}]: row {r} has {float(v[r])!r}; allowed: a finite number >= 0")
         rows[:, MO.VARYING[key]] = v
     return np.ascontiguousarray(rows)
 
