@@ -77,11 +77,18 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
         "simulate_s": res.timing["simulate_s"] + res.timing["setup_s"],
         "figure_runs_s": figure_runs_s,
     }
+    motile = hasattr(res, "tau_tot_real")  # an ensemble of swimmers (MODEL.md §11)
+    if motile:
+        from .motile import motile_outputs
+
+        metrics["passive_reference"] = motile_outputs(cfg, out_dir, res, flow, evaluator)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
     _save_npz(
         out_dir / "trajectories.npz",
         times=res.times, positions=res.positions, raster=res.raster, starts=res.starts,
-        total_s=res.total_s, longest_s=res.longest_s, tau_tot_s=res.tau_tot_s, tau_max_s=res.tau_max_s,
+        total_s=res.total_s, longest_s=res.longest_s,  # motile: one realisation (0) for Figs 4-5
+        tau_tot_s=res.tau_tot_real[0] if motile else res.tau_tot_s,
+        tau_max_s=res.tau_max_real[0] if motile else res.tau_max_s,
         horizon_s=res.horizon_s, centres=res.centres, zone_radius=res.zone_radius,
         appendage_radius=flow.geometry.radius,
         params=np.array([res.params[k] for k in ("U_B", "omega", "U_C", "Y0")]),
@@ -94,6 +101,13 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
             from ..figures.transport import render_run_figures
 
             render_run_figures(out_dir, cfg=cfg, flow=flow)
+            if motile:
+                from ..figures.motile import render_ensemble_figure
+
+                render_ensemble_figure(out_dir, dpi=cfg["figures.dpi"])
+    if verbose and motile:
+        print(f"[squidflow] ensemble of {res.realisations}: tau_tot = {res.tau_tot_s:.4f} ± {res.tau_tot_se_s:.4f} s, "
+              f"tau_max = {res.tau_max_s:.4f} ± {res.tau_max_se_s:.4f} s (mean ± s.e.)")
     if verbose:
         print(f"[squidflow] tau_tot = {res.tau_tot_s:.4f} s, tau_max = {res.tau_max_s:.4f} s "
               f"(horizon {res.horizon_s:.3g} s); results in {out_dir}")
