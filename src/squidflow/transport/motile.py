@@ -405,6 +405,9 @@ def motile_one(x0, y0, key, T, U_B, U_C, w, mp, centres, contact_r, k, zone_r, w
                 ye = y + frac * (yn - y)
                 te = th + frac * (thn - th)
                 ell_e = frac * ell
+                if hard:  # the exit point on the chord may cut a wall end's contact circle
+                    xe, ye, nf = hard_contact(x, y, xe, ye, centres, contact_r, walls, rp)
+                    n_fix += nf
             else:
                 xe = xn
                 ye = yn
@@ -417,11 +420,14 @@ def motile_one(x0, y0, key, T, U_B, U_C, w, mp, centres, contact_r, k, zone_r, w
                 if store:
                     q = (sample_t[js] - tc) / ell if ell > 0.0 else 1.0
                     q = min(1.0, max(0.0, q))
-                    if stop:
-                        q = min(q, frac)
-                    samp[js, 0] = x + q * (xn - x)
-                    samp[js, 1] = y + q * (yn - y)
-                    samp[js, 2] = th + q * (thn - th)
+                    if stop and q >= frac:
+                        samp[js, 0] = xe
+                        samp[js, 1] = ye
+                        samp[js, 2] = te
+                    else:
+                        samp[js, 0] = x + q * (xn - x)
+                        samp[js, 1] = y + q * (yn - y)
+                        samp[js, 2] = th + q * (thn - th)
                     samp[js, 3] = s
                 js += 1
             if stop:
