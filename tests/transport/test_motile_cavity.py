@@ -221,3 +221,23 @@ def test_motile_needs_continuous_independent():
     cfg = load_config("motile", overrides={"metrics.method": "sampled", **SMALL})
     with pytest.raises(ValueError, match="needs metrics.method = 'continuous'"):
         simulate(cfg, flow=build_flow(cfg))
+
+
+@pytest.mark.slow
+def test_run_job_motile_writes_ensemble_outputs(tmp_path, small):
+    import json
+
+    from squidflow.jobs.run import run_job
+
+    cfg, _, _ = small
+    cfg = cfg.with_overrides({"transport.n_bacteria": 4, "motility.realisations": 2, "figures.dpi": 30,
+                              "figures.grid_nx": 40, "figures.grid_ny": 50, "figures.animation_frames": 2,
+                              "transport.figure_cycles": 1.0})
+    m = run_job(cfg, tmp_path, verbose=False)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved["ensemble"]["realisations"] == 2 and "passive_reference" in saved
+    assert saved["tau_tot_s"] == pytest.approx(np.mean(saved["ensemble"]["tau_tot_per_realisation_s"]))
+    assert m["ensemble"]["tau_max_se_s"] is None or m["ensemble"]["tau_max_se_s"] >= 0
+    for name in ("fig4.png", "fig5.png", "fig5_ensemble.png", "fig5_ensemble.pdf", "ensemble.npz",
+                 "bacteria_cycle.gif"):
+        assert (tmp_path / name).stat().st_size > 0
