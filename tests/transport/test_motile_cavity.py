@@ -241,3 +241,24 @@ def test_run_job_motile_writes_ensemble_outputs(tmp_path, small):
     for name in ("fig4.png", "fig5.png", "fig5_ensemble.png", "fig5_ensemble.pdf", "ensemble.npz",
                  "bacteria_cycle.gif"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+def test_motile_sets_columns_and_noise_share(small):
+    from squidflow.transport.ensemble import noise_share, simulate_motile_sets
+
+    cfg, flow, ev = small
+    X = np.array([[125.0, 45.0, 0.26], [125.0, 10.0, 0.03], [60.0, 45.0, 0.26]])
+    res = simulate_motile_sets(cfg, X, ["U_B", "swim_speed", "rotational_diffusion"], flow=flow, evaluator=ev)
+    np.testing.assert_array_equal(res.params[:, 0], X[:, 0])
+    np.testing.assert_array_equal(res.params[:, 2], cfg["nominal.U_C"])
+    np.testing.assert_array_equal(res.motility_rows[:, 0], X[:, 1])
+    same = simulate_motile_batch(cfg, res.params, flow=flow, evaluator=ev,
+                                 motility={"swim_speed": X[:, 1], "rotational_diffusion": X[:, 2]})
+    assert np.array_equal(same.tau_tot_real, res.tau_tot_real)
+    with pytest.raises(ValueError, match="names: got"):
+        simulate_motile_sets(cfg, X, ["U_B", "speed", "rotational_diffusion"], flow=flow, evaluator=ev)
+    # noise share: pure noise -> ~1, no noise -> 0
+    rng = np.random.default_rng(1)
+    assert noise_share(rng.normal(size=(200, 8))) == pytest.approx(1.0, abs=0.05)
+    assert noise_share(np.repeat(rng.normal(size=(50, 1)), 4, axis=1)) == 0.0
+    assert 0.0 <= noise_share(res.tau_tot_real) <= 1.5

@@ -6,3 +6,6 @@ __all__ = ["PARAMETERS", "TransportError", "TransportResult", "horizon", "simula
 from .batch import BatchResult, simulate_batch  # noqa: E402
 
 __all__ += ["BatchResult", "simulate_batch"]
+from .ensemble import MotileBatchResult, MotileResult, simulate_motile_sets  # noqa: E402  (MODEL.md §11)
+
+__all__ += ["MotileBatchResult", "MotileResult", "simulate_motile_sets"]

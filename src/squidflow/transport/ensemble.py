@@ -34,7 +34,7 @@ from .run import (EVENT_CAPACITY, TransportError, TransportResult, check_starts,
                   sample_times, start_positions, validate_params)
 
 __all__ = ["MotileBatchResult", "MotileResult", "motility_rows", "run_swimmers", "simulate_motile",
-           "simulate_motile_batch", "task_keys", "wall_segments"]
+           "simulate_motile_batch", "simulate_motile_sets", "noise_share", "task_keys", "wall_segments"]
 
 STATUS_TEXT = {MO.OK: "ok", MO.MAX_STEPS: "step budget exhausted", MO.NON_FINITE: "non-finite state"}
 
@@ -420,3 +420,50 @@ def simulate_motile_batch(
         status=status, message=messages, seconds=time.perf_counter() - t0, tau_tot_real=tau_tot_real,
         tau_max_real=tau_max_real, tau_tot_se_s=tt_se, tau_max_se_s=mx_se, exited_fraction=exited,
         set_ids=set_ids, motility_rows=rows)
+
+
+# ----------------------------------------------------------------------------- studies over motility
+#: columns of :func:`simulate_motile_sets` beyond the four of MODEL.md §6
+MOTILE_COLUMNS = tuple(MO.VARYING)
+
+
+def simulate_motile_sets(cfg: Config, X, names, *, flow: CavityFlow, evaluator=None,
+                         realisations: int | None = None, set_index=None) -> MotileBatchResult:
+    """Ensemble metrics for parameter sets whose columns ``names`` mix U_B, omega, U_C, Y0 and motility keys.
+
+    ``names`` lists the column of each parameter: any of U_B, omega, U_C, Y0
+    (missing ones take ``[nominal]``) and of :data:`MOTILE_COLUMNS` (e.g.
+    ``swim_speed``, ``rotational_diffusion``; missing ones take ``[motility]``).
+    This is the batch path of a study over v_s and D_r beside the flow parameters.
+    """
+    from .run import PARAMETERS
+
+    X = np.asarray(X, dtype=np.float64)
+    names = list(names)
+    if X.ndim != 2 or X.shape[1] != len(names):
+        raise ValueError(f"X: expected shape (n, {len(names)}) for columns {names}, got {X.shape}")
+    bad = [n for n in names if n not in PARAMETERS and n not in MOTILE_COLUMNS]
+    if bad or len(set(names)) != len(names):
+        raise ValueError(f"names: got {names!r}; allowed: distinct names from "
+                         f"{', '.join(PARAMETERS + MOTILE_COLUMNS)}")
+    nominal = cfg.section("nominal")
+    P = np.column_stack([X[:, names.index(k)] if k in names else np.full(len(X), nominal[k]) for k in PARAMETERS])
+    motility = {k: X[:, names.index(k)] for k in names if k in MOTILE_COLUMNS}
+    return simulate_motile_batch(cfg, P, flow=flow, evaluator=evaluator, realisations=realisations,
+                                 set_index=set_index, motility=motility)
+
+
+def noise_share(per_realisation) -> float:
+    """E[Var(Y | X)] / Var(Y) from an (n_sets, n_realisations) array of single-realisation outputs Y.
+
+    The within-set variance (ddof 1) averaged over sets, over the variance of
+    all values (MODEL.md §12: the share of the variance from the bacteria's
+    randomness).  Needs at least 2 realisations; NaN rows (failed sets) are refused.
+    """
+    Y = np.asarray(per_realisation, dtype=np.float64)
+    if Y.ndim != 2 or Y.shape[1] < 2 or Y.shape[0] < 2:
+        raise ValueError(f"per_realisation: expected shape (n_sets >= 2, n_realisations >= 2), got {Y.shape}")
+    if not np.isfinite(Y).all():
+        raise ValueError("per_realisation: contains non-finite values (failed sets); drop or rerun them first")
+    total = Y.var(ddof=1)
+    return float(Y.var(axis=1, ddof=1).mean() / total) if total > 0 else 0.0
