@@ -532,6 +532,8 @@ def _cycles(n: float) -> str:
 def _method_text(run: RunData) -> str:
     if run.method == "continuous":
         return "in continuous time (zone crossings found on the dense output)"
+    if run.method == "continuous-swimming":  # MODEL.md §11: one realisation of the ensemble
+        return "in continuous time on the stochastic Heun path; swimming bacteria, realisation 0"
     if run.method == "sampled":
         dt = f" every {run.sample_interval:g} s" if run.sample_interval else ""
         return f"from positions sampled{dt} (published code)"

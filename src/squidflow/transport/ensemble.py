@@ -212,6 +212,7 @@ class MotileResult(TransportResult):
 
     def metrics_dict(self) -> dict:
         out = super().metrics_dict()
+        out["method"] = "continuous-swimming"  # continuous-time metrics on the Heun path (MODEL.md §11)
         out["per_bacterium"]["note"] = "total_s, longest_s, n_steps: realisation 0; *_mean_s: over realisations"
         out["per_bacterium"]["total_mean_s"] = self.total_real.mean(axis=0).tolist()
         out["per_bacterium"]["longest_mean_s"] = self.longest_real.mean(axis=0).tolist()
