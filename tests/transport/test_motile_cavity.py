@@ -262,3 +262,19 @@ def test_motile_sets_columns_and_noise_share(small):
     assert noise_share(rng.normal(size=(200, 8))) == pytest.approx(1.0, abs=0.05)
     assert noise_share(np.repeat(rng.normal(size=(50, 1)), 4, axis=1)) == 0.0
     assert 0.0 <= noise_share(res.tau_tot_real) <= 1.5
+
+
+def test_check_job_motile(tmp_path, small):
+    import json
+
+    from squidflow.jobs.check import check_job
+
+    cfg, _, _ = small
+    ok = check_job(cfg, tmp_path, "motile", verbose=False)
+    step = json.loads((tmp_path / "check_motile_step.json").read_text())
+    grad = json.loads((tmp_path / "check_motile_gradients.json").read_text())
+    assert step["halved_s"] == pytest.approx(cfg["motility.time_step"] / 2) and step["realisations"] == 64
+    for m in ("tau_tot_s", "tau_max_s"):
+        assert step[m]["below_limit"] == (step[m]["rel_change"] < 0.01)
+    assert grad["passed"]
+    assert ok == (step["passed"] and grad["passed"])
