@@ -278,3 +278,21 @@ def test_check_job_motile(tmp_path, small):
         assert step[m]["below_limit"] == (step[m]["rel_change"] < 0.01)
     assert grad["passed"]
     assert ok == (step["passed"] and grad["passed"])
+
+
+@pytest.mark.slow
+def test_bit_identical_across_executors_and_chunks(small):
+    """The sweep's squid model on a motile config: chunks in-process vs one chunk in a spawned worker."""
+    from squidflow.study.executors import InProcessExecutor, ProcessPoolChunkExecutor
+    from squidflow.study.models import SquidModel
+
+    cfg, _, _ = small
+    X = checks.study_sample(cfg, 3, seed=21)
+    spec = SquidModel(cfg).spec()
+    with InProcessExecutor() as ex:
+        chunks = dict(ex.run(spec, [(1, X[2:]), (0, X[:2])]))  # out of order, as after a resume
+    with ProcessPoolChunkExecutor(1) as ex:
+        (_, whole), = list(ex.run(spec, [(0, X)]))
+    for col in ("tau_tot_s", "tau_max_s"):
+        assert np.array_equal(np.r_[chunks[0][col], chunks[1][col]], whole[col])
+    assert np.all(whole["status"] == 0)
