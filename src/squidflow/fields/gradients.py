@@ -219,9 +219,9 @@ def basis_grad_at(x, y, kind, f, a, g, i, out):
         direct_grad(x, y, f, a, out)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)  # serial: a helper (parallel compiles take seconds)
 def _grad_many(pts, kind, f, a, g, i, out):
-    for j in nb.prange(pts.shape[0]):
+    for j in range(pts.shape[0]):
         basis_grad_at(pts[j, 0], pts[j, 1], kind, f, a, g, i, out[j])
 
 

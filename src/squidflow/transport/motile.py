@@ -492,7 +492,7 @@ def motile_tasks(starts, keys, params, mp_rows, mp_index, centres, contact_r, k,
         res_i[q, 5] = r[9]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)  # serial: a helper (parallel compiles take seconds)
 def task_keys(seed, set_ids, real, bact, out):
-    for q in nb.prange(set_ids.shape[0]):
+    for q in range(set_ids.shape[0]):
         out[q] = sde.task_key(seed, set_ids[q], real[q], bact[q])

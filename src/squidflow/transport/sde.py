@@ -122,15 +122,15 @@ def bridge_piece(key, comp, counter, R, r, ell):
     return (ell / r) * R + math.sqrt(ell * (r - ell) / r) * normal(key, STREAM_BRIDGE_PIECE + comp, counter)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)  # serial: a helper (parallel compiles take seconds)
 def _uniform_many(keys, stream, counters, out):
-    for j in nb.prange(keys.shape[0]):
+    for j in range(keys.shape[0]):
         out[j] = uniform(keys[j], stream, counters[j])
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)  # serial: a helper (parallel compiles take seconds)
 def _normal_many(keys, stream, counters, out):
-    for j in nb.prange(keys.shape[0]):
+    for j in range(keys.shape[0]):
         out[j] = normal(keys[j], stream, counters[j])
 
 
