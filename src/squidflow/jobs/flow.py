@@ -139,13 +139,14 @@ def _finite(x: float) -> float:
     return float(x)
 
 
-def flow_job(cfg: Config, out_dir: str | Path) -> dict:
+def flow_job(cfg: Config, out_dir: str | Path, *, figures: bool = True) -> dict:
     """Solve (or load) the cavity flow, sample it, measure it and draw its figures.
 
     Parameters
     ----------
     cfg : validated config (nominal U_B, U_C, ω, Y0 and the [figures] keys are used)
     out_dir : output folder (created)
+    figures : draw Figs 2–3 and the animation (False: only the measurements and the fields)
 
     Returns
     -------
@@ -207,10 +208,11 @@ def flow_job(cfg: Config, out_dir: str | Path) -> dict:
     )
 
     t0 = time.perf_counter()
-    paths = render_flow_figures(out_dir, animation=False)
+    paths = render_flow_figures(out_dir, animation=False) if figures else {}
     figures_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    paths.update(render_flow_figures(out_dir, figures=False))
+    if figures:
+        paths.update(render_flow_figures(out_dir, figures=False))
     animation_s = time.perf_counter() - t0
 
     n = geom.n_stokeslets

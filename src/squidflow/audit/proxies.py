@@ -1,0 +1,162 @@
+"""Measurable proxies for the paper's trajectory claims T1, T2, M3, E1–E4 (docs/reproduction.md).
+
+The paper describes trajectories in words (Figs 4–6). Each proxy below turns a
+phrase into a number computed from saved positions (``(n, m, 2)`` µm at the
+output times) of one run; :func:`trajectory_proxies` computes them all.
+
+==============================  =====================================================================
+key                             definition
+==============================  =====================================================================
+``zone_fraction``               share of bacteria ever within the critical-zone radius of a centre
+``mean_entries``                mean number of zone entries per bacterium that enters ("deposited
+                                several times")
+``reentry_fraction``            share of all bacteria that enter the zone twice or more
+``entry_time_vs_offset_spearman`` Spearman ρ between a starter's distance from the centre line |x0|
+                                and its first entry time (bacteria that enter; NaN below 3)
+``gap_fraction``                share of bacteria whose path crosses the gap of a pair: the segment
+                                between the two R-circles on the line joining their centres ("the
+                                stagnant zone between each appendage pair")
+``explored_mm2``                area of the 10 µm × 10 µm cells inside the cavity visited by any
+                                bacterium ("explores the cavity")
+``explored_near_mm2``           the same, only cells within 2 zone radii of an appendage centre
+                                ("explore the vortical zones")
+``closest_um``                  mean over bacteria of the closest approach to an appendage surface
+``reversed_fraction``           share of output intervals, inside the cavity and outside the zones,
+                                in which a bacterium moves toward the inlet (Δy < 0): backflow
+``loops_per_bacterium``         mean |net turning of the path| / 2π inside the cavity: circling
+``loop_fraction``               share of bacteria with at least one full loop
+==============================  =====================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CELL_UM", "pair_gaps", "trajectory_proxies", "run_proxies"]
+
+CELL_UM = 10.0
+#: Displacements shorter than this (µm) carry no direction (a bacterium held at an appendage).
+MIN_STEP_UM = 0.05
+
+
+def pair_gaps(centres: np.ndarray, radius: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Gap segments of the two pairs (centres in APPENDAGES order: right outer, right inner, left outer,
+    left inner): from one R-circle to the other along the line joining the centres."""
+    out = []
+    for i, j in ((0, 1), (2, 3)):
+        a, b = np.asarray(centres[i], float), np.asarray(centres[j], float)
+        u = (b - a) / np.linalg.norm(b - a)
+        out.append((a + radius * u, b - radius * u))
+    return out
+
+
+def _crosses(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, m-1) bool: does step p→q (arrays (n, m-1, 2)) cross segment a–b?"""
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+    d1, d2 = orient(a, b, p), orient(a, b, q)
+    d3, d4 = orient(p, q, a), orient(p, q, b)
+    return (d1 * d2 < 0) & (d3 * d4 < 0)
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(x, y).statistic)
+
+
+def trajectory_proxies(positions: np.ndarray, times: np.ndarray, centres: np.ndarray, radius: float,
+                       zone_radius: float, inside=None) -> dict[str, float]:
+    """Every proxy of the module docstring for one run.
+
+    Parameters
+    ----------
+    positions : (n, m, 2) µm;  times : (m,) s
+    centres : (4, 2) appendage centres, µm;  radius : R, µm;  zone_radius : R + margin, µm
+    inside : callable (k, 2) -> (k,) bool, inside the cavity (default: everything is inside)
+    """
+    pos = np.asarray(positions, dtype=float)
+    n, m, _ = pos.shape
+    flat = pos.reshape(-1, 2)
+    ins = (np.ones(len(flat), bool) if inside is None else np.asarray(inside(flat), bool)).reshape(n, m)
+    dist = np.linalg.norm(pos[:, :, None, :] - np.asarray(centres)[None, None], axis=-1).min(axis=-1)
+    zone = dist <= zone_radius
+    rise = zone[:, 1:] & ~zone[:, :-1]
+    entries = rise.sum(axis=1) + zone[:, 0]
+    entered = entries > 0
+    first = np.array([times[np.argmax(z)] for z in zone])
+    x0 = np.abs(pos[:, 0, 0])
+
+    p, q = pos[:, :-1], pos[:, 1:]
+    gap = np.zeros(n, bool)
+    for a, b in pair_gaps(centres, radius):
+        gap |= _crosses(p, q, a, b).any(axis=1)
+
+    cells = np.floor(flat / CELL_UM).astype(np.int64)
+    keep = ins.ravel()
+    visited = {tuple(c) for c in cells[keep]}
+    near = ins.ravel() & (dist.ravel() <= 2 * zone_radius)
+    visited_near = {tuple(c) for c in cells[near]}
+    cell_mm2 = (CELL_UM * 1e-3) ** 2
+
+    step = q - p
+    use = ins[:, :-1] & ins[:, 1:] & ~zone[:, :-1] & ~zone[:, 1:]
+    rev = float((step[..., 1] < 0)[use].mean()) if use.any() else 0.0
+
+    loops = np.zeros(n)
+    for k in range(n):
+        s = step[k][ins[k, :-1] & ins[k, 1:]]
+        s = s[np.linalg.norm(s, axis=1) > MIN_STEP_UM]
+        if len(s) > 1:
+            ang = np.arctan2(s[:, 1], s[:, 0])
+            turn = np.angle(np.exp(1j * np.diff(ang)))
+            loops[k] = abs(turn.sum()) / (2 * math.pi)
+    return {
+        "zone_fraction": float(entered.mean()),
+        "mean_entries": float(entries[entered].mean()) if entered.any() else 0.0,
+        "reentry_fraction": float((entries >= 2).mean()),
+        "entry_time_vs_offset_spearman": _spearman(x0[entered], first[entered]),
+        "gap_fraction": float(gap.mean()),
+        "explored_mm2": len(visited) * cell_mm2,
+        "explored_near_mm2": len(visited_near) * cell_mm2,
+        "closest_um": float((dist.min(axis=1) - radius).mean()),
+        "reversed_fraction": rev,
+        "loops_per_bacterium": float(loops.mean()),
+        "loop_fraction": float((loops >= 1.0).mean()),
+    }
+
+
+def run_proxies(cfg, flow=None, evaluator=None, *, max_times: int = 4001) -> dict[str, Any]:
+    """Simulate the proxy runs of ``cfg`` over its metric horizon and compute their proxies.
+
+    Runs: ``steady`` (a = 1, Fig 4A), ``nominal`` (breathing, Fig 4B/5) and the eight
+    univariate extremes of Fig 6 A–D (``U_B_min`` … ``Y0_max``, others nominal).
+    Positions are saved every ``transport.output_interval`` (coarsened to at most
+    ``max_times`` times).
+    """
+    from ..cavity import build_flow
+    from ..fields import make_evaluator
+    from ..study.extremes import extreme_runs
+    from ..transport.run import horizon, simulate
+
+    flow = flow or build_flow(cfg)
+    evaluator = evaluator or make_evaluator(cfg["flow.evaluator"], flow, cfg)
+    geom = flow.geometry
+    zone_r = geom.radius + cfg["metrics.zone_margin"]
+    plan = [("steady", dict(cfg.section("nominal")), True)]
+    plan += [(label, params, False) for label, _, _, params in extreme_runs(cfg)]
+    runs: dict[str, Any] = {}
+    for label, params, steady in plan:
+        T = horizon(cfg, params["omega"])
+        dt = max(cfg["transport.output_interval"], T / (max_times - 1))
+        r = simulate(cfg, flow=flow, evaluator=evaluator, params=params, steady=steady, output_interval=dt)
+        px = trajectory_proxies(r.positions, r.times, r.centres, geom.radius, zone_r, inside=geom.contains)
+        runs[label] = {**px, "params": dict(r.params), "horizon_s": r.horizon_s, "output_interval_s": dt,
+                       "tau_tot_s": r.tau_tot_s, "tau_max_s": r.tau_max_s}
+    return {"runs": runs, "cell_um": CELL_UM, "zone_radius_um": zone_r, "appendage_radius_um": geom.radius,
+            "span": "each run's metric horizon (transport.horizon*)"}

@@ -1,0 +1,205 @@
+"""``squidflow audit``: every claim of the paper in every variant, with a scorecard (MODEL.md §13).
+
+For each variant of ``squidflow/audit/variants.toml`` the job gathers the
+evidence the claim predicates need (:mod:`squidflow.audit.evidence`), running
+only what is missing, then scores it::
+
+    OUT/<variant>/flow/flow.json      unless committed (RESULTS/<results>/flow/ or the flow_from variant's)
+    OUT/<variant>/metrics.json        the nominal run (always; about a second)
+    OUT/<variant>/sweep/              unless committed: the Saltelli sweep and its analysis
+    OUT/<variant>/convergence/        unless committed (or the convergence_from variant's)
+    OUT/<variant>/proxies.json        trajectory proxies (squidflow.audit.proxies)
+    OUT/<variant>/budget.json         numerical error budget (squidflow.audit.budget)
+    OUT/scorecard.json, OUT/scorecard.md
+
+``quick`` runs the sweeps at ``study.quick_n_base`` (64: 640 sets) into OUT and
+the error budget at the nominal point and 4 random sets; the full mode reuses
+the committed full studies under RESULTS (``docs/results``), runs a missing one
+at the variant's ``n_base`` and the budget over 32 random sets.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable
+
+from ..config import Config, load_config
+from ..progress import stage
+
+__all__ = ["audit_job", "load_variants", "variant_config"]
+
+
+def load_variants() -> dict[str, dict[str, Any]]:
+    """The variant table (``squidflow/audit/variants.toml``)."""
+    text = resources.files("squidflow.audit").joinpath("variants.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def variant_config(name: str, variants: dict[str, dict[str, Any]] | None = None) -> Config:
+    """The resolved config of variant ``name`` (its preset plus its overrides)."""
+    variants = variants or load_variants()
+    if name not in variants:
+        raise ValueError(f"--variants: got {name!r}; allowed: {', '.join(variants)}")
+    spec = variants[name]
+    return load_config(spec["preset"], overrides=dict(spec.get("overrides", {})))
+
+
+def _json(path: Path, obj: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj, indent=1, default=float) + "\n")
+
+
+def _first(*paths: Path) -> Path | None:
+    return next((p for p in paths if p is not None and p.is_file()), None)
+
+
+def _sweep_complete(d: Path) -> bool:
+    return all((d / f).is_file() for f in ("manifest.json", "results.parquet", "sobol.json", "subsets.json"))
+
+
+def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, *, quick: bool,
+                    n_sets: int, verbose: bool) -> tuple[Any, dict, dict]:
+    """Evidence, error budget and provenance (which file each output came from) of one variant."""
+    from ..audit.budget import error_budget
+    from ..audit.evidence import Evidence, load_convergence_csv, load_sweep_table
+    from ..audit.proxies import run_proxies
+    from ..cavity import build_flow
+    from ..fields import make_evaluator
+    from ..study.analysis import analyze_job
+    from ..study.sweep import sweep_job
+    from ..transport import simulate
+    from .convergence import convergence_job, parse_rhos
+    from .flow import flow_job
+
+    spec = variants[name]
+    cfg = variant_config(name, variants)
+    vdir = out / name
+    vdir.mkdir(parents=True, exist_ok=True)
+    cfg.write(vdir)
+
+    def committed(v: str, *parts: str) -> Path | None:
+        return results / variants[v]["results"] / Path(*parts) if results is not None else None
+
+    prov: dict[str, str] = {}
+    t: dict[str, float] = {}
+    flow = build_flow(cfg)
+    ev_fast = make_evaluator(cfg["flow.evaluator"], flow, cfg)
+
+    # flow.json ------------------------------------------------------------------------
+    src = spec.get("flow_from", name)
+    fpath = _first(committed(src, "flow", "flow.json"), out / src / "flow" / "flow.json")
+    if fpath is None:
+        with stage(f"{name}: flow measurements", verbose):
+            t0 = time.perf_counter()
+            flow_job(cfg, vdir / "flow", figures=False)
+            t["flow"] = time.perf_counter() - t0
+        fpath = vdir / "flow" / "flow.json"
+    prov["flow"] = str(fpath)
+    flow_info = json.loads(fpath.read_text())
+
+    # nominal metrics ----------------------------------------------------------------------
+    res = simulate(cfg, flow=flow, evaluator=ev_fast)
+    metrics = res.metrics_dict()
+    metrics.update(preset=cfg.preset, variant=name, config_hash=cfg.hash(), evaluator=cfg["flow.evaluator"])
+    _json(vdir / "metrics.json", metrics)
+    prov["metrics"] = str(vdir / "metrics.json")
+
+    # sweep --------------------------------------------------------------------------------
+    sdir = committed(name, "sweep")
+    if quick or sdir is None or not _sweep_complete(sdir):
+        sdir = vdir / "sweep"
+        n_base = cfg["study.quick_n_base"] if quick else int(spec.get("n_base", cfg["study.n_base"]))
+        if not _sweep_complete(sdir):
+            t0 = time.perf_counter()
+            resume = (sdir / "manifest.json").is_file()
+            with stage(f"{name}: sweep N = {n_base}", verbose):
+                sweep_job(cfg, sdir, n_base=n_base, chunk_size=min(cfg["study.chunk_size"], max(1, n_base * 10 // 8)),
+                          resume=resume, verbose=verbose)
+                analyze_job(sdir, config=cfg)
+            t["sweep"] = time.perf_counter() - t0
+    prov["sweep"] = str(sdir)
+
+    # convergence --------------------------------------------------------------------------
+    src = spec.get("convergence_from", name)
+    cpath = _first(committed(src, "convergence", "convergence.csv"), out / src / "convergence" / "convergence.csv")
+    if cpath is None:
+        with stage(f"{name}: convergence study", verbose):
+            t0 = time.perf_counter()
+            convergence_job(cfg, vdir / "convergence", rhos=parse_rhos(None))
+            t["convergence"] = time.perf_counter() - t0
+        cpath = vdir / "convergence" / "convergence.csv"
+    prov["convergence"] = str(cpath)
+
+    # proxies and budget -------------------------------------------------------------------
+    with stage(f"{name}: trajectory proxies", verbose):
+        t0 = time.perf_counter()
+        px = run_proxies(cfg, flow, ev_fast)
+        t["proxies"] = time.perf_counter() - t0
+    _json(vdir / "proxies.json", px)
+    with stage(f"{name}: error budget ({n_sets} sets)", verbose):
+        t0 = time.perf_counter()
+        budget = error_budget(cfg, n_sets=n_sets, flow=flow, evaluator=ev_fast)
+        t["budget"] = time.perf_counter() - t0
+    _json(vdir / "budget.json", budget)
+
+    grid = flow_info["grid"]
+    spacing = max((grid["x_um"][1] - grid["x_um"][0]) / (grid["nx"] - 1),
+                  (grid["y_um"][1] - grid["y_um"][0]) / (grid["ny"] - 1))
+    settings = {"sample_interval_s": cfg["metrics.sample_interval"] if cfg["metrics.method"] == "sampled" else 0.0,
+                "appendage_radius_um": cfg["geometry.appendage_radius"],
+                "zone_radius_um": cfg["geometry.appendage_radius"] + cfg["metrics.zone_margin"],
+                "figure_grid_spacing_um": spacing, "nominal": cfg.section("nominal")}
+    ev = Evidence({
+        "flow": flow_info, "metrics": metrics,
+        "sobol": json.loads((sdir / "sobol.json").read_text()),
+        "subsets": json.loads((sdir / "subsets.json").read_text()),
+        "sweep": load_sweep_table(sdir), "convergence": load_convergence_csv(cpath), "proxies": px,
+        "settings": settings,
+    })
+    info = {"provenance": prov, "seconds": t, "config_hash": cfg.hash(), "preset": cfg.preset,
+            "overrides": dict(spec.get("overrides", {})), "what": spec.get("what", ""),
+            "n_sets_sweep": int(len(ev.data["sweep"]["tau_tot_s"])),
+            "n_base": json.loads((sdir / "manifest.json").read_text())["n_base"]}
+    return ev, budget, info
+
+
+def audit_job(out_dir: str | Path, *, variants: Iterable[str] | None = None, quick: bool = False,
+              results: str | Path | None = "docs/results", n_sets: int | None = None,
+              verbose: bool = True, command: str = "squidflow audit") -> dict[str, Any]:
+    """Gather the evidence of each variant, score every claim, write ``scorecard.json`` and ``scorecard.md``."""
+    from ..audit.scorecard import render_markdown, score_variant
+
+    table = load_variants()
+    names = list(variants) if variants else list(table)
+    for n in names:
+        if n not in table:
+            raise ValueError(f"--variants: got {n!r}; allowed: {', '.join(table)}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    root = Path(results) if results is not None else None
+    if root is not None and not root.is_dir():
+        root = None
+    n_sets = n_sets if n_sets is not None else (4 if quick else 32)
+    t_all = time.perf_counter()
+    cards, budgets, infos = [], {}, {}
+    for n in names:
+        ev, budget, info = gather_evidence(n, table, out, root, quick=quick, n_sets=n_sets, verbose=verbose)
+        card = score_variant(n, ev, budget)
+        cards.append(card)
+        budgets[n] = budget
+        infos[n] = info
+    meta = {"mode": "quick" if quick else "full", "command": command, "variants": infos,
+            "n_sets_budget": n_sets, "seconds": time.perf_counter() - t_all}
+    _json(out / "scorecard.json", {"meta": meta, "cards": cards,
+                                   "budgets": {k: {kk: vv for kk, vv in b.items() if kk not in ("base", "params")}
+                                               for k, b in budgets.items()}})
+    (out / "scorecard.md").write_text(render_markdown(cards, budgets, meta))
+    if verbose:
+        print(f"[squidflow] audit ({meta['mode']}) done in {meta['seconds']:.0f} s; open {out / 'scorecard.md'}",
+              file=sys.stderr)
+    return {"cards": cards, "meta": meta, "scorecard": str(out / "scorecard.md")}
