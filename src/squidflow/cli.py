@@ -24,6 +24,8 @@ COMMANDS = {
     "figures": "rebuild Figs 6, 7 and the supplementary study figures of a sweep folder from saved results",
     "ablation": "every difference between the presets, one switch at a time: ablation.csv, bar figure (MODEL.md §10)",
     "reproduce": "everything: flow, nominal run, convergence, sweep, analysis and every figure, with an index page",
+    "audit": "every claim of the paper in each variant: scorecard.json/.md with the time factor and error budgets "
+             "(MODEL.md §13)",
 }
 
 
@@ -108,6 +110,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
                    help="override a key on both presets, e.g. --set transport.n_bacteria=10 (keys of a switch "
                         "are refused; repeatable)")
+    p = sub.add_parser("audit", help=COMMANDS["audit"], description=COMMANDS["audit"] + "; runs only what the "
+                       "committed results (--results) do not have")
+    p.add_argument("--out", metavar="DIR", default="results/audit", help="output folder (default: results/audit)")
+    p.add_argument("--variants", nargs="+", metavar="NAME",
+                   help="variants of squidflow/audit/variants.toml (default: all four)")
+    p.add_argument("--quick", action="store_true",
+                   help="small sweeps (study.quick_n_base) and a 4-set error budget, a few minutes from a fresh clone")
+    p.add_argument("--results", metavar="DIR", default="docs/results",
+                   help="committed studies to reuse (default: docs/results; ignored if missing)")
+    p.add_argument("--n-sets", type=int, metavar="K", help="random sets of the error budget (default 32; quick 4)")
+    p.add_argument("--workers", type=int, metavar="K", help="sweep worker processes (default: the usable cores)")
     return parser
 
 
@@ -121,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
         return _sweep_folder_command(args)
     if args.command == "ablation":
         return _ablation_command(args)
+    if args.command == "audit":
+        return _audit_command(args)
     try:
         cfg = load_config(args.preset, args.config, args.overrides)
         out = Path(args.out)
@@ -178,6 +193,19 @@ def _ablation_command(args) -> int:
                      base_overrides=dict(parse_override(s) for s in args.overrides))
     except (ValueError, TransportError) as exc:  # ConfigError is a ValueError
         print(f"squidflow ablation: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _audit_command(args) -> int:
+    from .jobs.audit import audit_job
+
+    try:
+        audit_job(Path(args.out), variants=args.variants, quick=args.quick, results=args.results,
+                  n_sets=args.n_sets, workers=args.workers,
+                  command="squidflow audit " + " ".join(sys.argv[2:] if len(sys.argv) > 2 else []))
+    except (ValueError, TransportError) as exc:  # ConfigError is a ValueError
+        print(f"squidflow audit: error: {exc}", file=sys.stderr)
         return 2
     return 0
 

@@ -313,9 +313,15 @@ def p_heatmap_linear(ev: Evidence, varying: str, min_r2: float, bins: int = 50):
         other_axis = 1 if pair[0] == varying else 0
         for metric in ("tau_tot_s", "tau_max_s"):
             f_x, f_y, mean = heatmap(sweep, pair, metric, bins)
-            prof = np.nanmean(mean, axis=1 - other_axis)
+            filled = np.isfinite(mean)
+            cnt = filled.sum(axis=1 - other_axis)
+            tot = np.where(filled, mean, 0.0).sum(axis=1 - other_axis)
+            prof = np.full(len(cnt), np.nan)
+            np.divide(tot, cnt, out=prof, where=cnt > 0)
             f = f_y if other_axis == 1 else f_x
             ok = np.isfinite(prof)
+            if ok.sum() < 3:
+                raise MissingEvidence(f"fewer than 3 filled bins along {pair[other_axis]} in the {metric} map")
             A = np.c_[np.ones(ok.sum()), f[ok]]
             coef, *_ = np.linalg.lstsq(A, prof[ok], rcond=None)
             ss = float(((prof[ok] - prof[ok].mean()) ** 2).sum())

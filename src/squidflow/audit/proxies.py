@@ -59,7 +59,7 @@ def _crosses(p: np.ndarray, q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
         return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
     d1, d2 = orient(a, b, p), orient(a, b, q)
     d3, d4 = orient(p, q, a), orient(p, q, b)
-    return (d1 * d2 < 0) & (d3 * d4 < 0)
+    return ((d1 > 0) != (d2 > 0)) & ((d3 > 0) != (d4 > 0))  # half-open: a touch counts once
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:

@@ -63,7 +63,7 @@ def _sweep_complete(d: Path) -> bool:
 
 
 def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, *, quick: bool,
-                    n_sets: int, verbose: bool) -> tuple[Any, dict, dict]:
+                    n_sets: int, verbose: bool, workers: int | None = None) -> tuple[Any, dict, dict]:
     """Evidence, error budget and provenance (which file each output came from) of one variant."""
     from ..audit.budget import error_budget
     from ..audit.evidence import Evidence, load_convergence_csv, load_sweep_table
@@ -119,7 +119,7 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
             resume = (sdir / "manifest.json").is_file()
             with stage(f"{name}: sweep N = {n_base}", verbose):
                 sweep_job(cfg, sdir, n_base=n_base, chunk_size=min(cfg["study.chunk_size"], max(1, n_base * 10 // 8)),
-                          resume=resume, verbose=verbose)
+                          resume=resume, verbose=verbose, workers=workers)
                 analyze_job(sdir, config=cfg)
             t["sweep"] = time.perf_counter() - t0
     prov["sweep"] = str(sdir)
@@ -170,15 +170,22 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
 
 def audit_job(out_dir: str | Path, *, variants: Iterable[str] | None = None, quick: bool = False,
               results: str | Path | None = "docs/results", n_sets: int | None = None,
-              verbose: bool = True, command: str = "squidflow audit") -> dict[str, Any]:
-    """Gather the evidence of each variant, score every claim, write ``scorecard.json`` and ``scorecard.md``."""
+              verbose: bool = True, command: str = "squidflow audit",
+              table: dict[str, dict[str, Any]] | None = None, workers: int | None = None) -> dict[str, Any]:
+    """Gather the evidence of each variant, score every claim, write ``scorecard.json`` and ``scorecard.md``.
+
+    ``table`` replaces the variant table of ``variants.toml`` (tests use tiny variants);
+    ``workers`` are the sweep's worker processes (default: the usable cores; 1: in-process).
+    """
     from ..audit.scorecard import render_markdown, score_variant
 
-    table = load_variants()
+    table = table if table is not None else load_variants()
     names = list(variants) if variants else list(table)
     for n in names:
         if n not in table:
             raise ValueError(f"--variants: got {n!r}; allowed: {', '.join(table)}")
+    if n_sets is not None and (isinstance(n_sets, bool) or not isinstance(n_sets, int) or n_sets < 0):
+        raise ValueError(f"--n-sets: got {n_sets!r}; allowed: an integer >= 0")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     root = Path(results) if results is not None else None
@@ -188,7 +195,8 @@ def audit_job(out_dir: str | Path, *, variants: Iterable[str] | None = None, qui
     t_all = time.perf_counter()
     cards, budgets, infos = [], {}, {}
     for n in names:
-        ev, budget, info = gather_evidence(n, table, out, root, quick=quick, n_sets=n_sets, verbose=verbose)
+        ev, budget, info = gather_evidence(n, table, out, root, quick=quick, n_sets=n_sets, verbose=verbose,
+                                           workers=workers)
         card = score_variant(n, ev, budget)
         cards.append(card)
         budgets[n] = budget

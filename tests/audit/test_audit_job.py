@@ -1,0 +1,69 @@
+"""Trajectory proxies on hand-made paths; ``squidflow audit --quick`` end to end on a tiny variant."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from squidflow.audit.proxies import pair_gaps, trajectory_proxies
+
+CENTRES = np.array([[189.16, 614.86], [60.84, 495.14], [-189.16, 614.86], [-60.84, 495.14]])
+R, ZONE = 45.0, 112.5
+
+
+def test_proxies_on_hand_made_paths():
+    (a, b), _ = pair_gaps(CENTRES, R)
+    mid = (a + b) / 2
+    normal = np.array([-(b - a)[1], (b - a)[0]]) / np.linalg.norm(b - a)
+    t = np.linspace(0.0, 1.0, 201)
+    through = mid + np.outer(t - 0.5, 200 * normal)  # crosses the right pair's gap
+    far = np.c_[np.full_like(t, -400.0), 100 + 50 * t]  # straight up, far from everything
+    circle = np.c_[-400 + 20 * np.cos(4 * math.pi * t), 200 + 20 * np.sin(4 * math.pi * t)]  # two loops
+    px = trajectory_proxies(np.stack([through, far, circle]), t, CENTRES, R, ZONE)
+    assert px["gap_fraction"] == pytest.approx(1 / 3)
+    assert px["zone_fraction"] == pytest.approx(1 / 3) and px["mean_entries"] == 1.0
+    assert px["loop_fraction"] == pytest.approx(1 / 3)
+    assert px["loops_per_bacterium"] == pytest.approx((2.0 + 0.0 + 0.0) / 3, abs=0.05)
+    assert 0.2 < px["reversed_fraction"] < 0.5  # half of the circle's steps go down, none of the others'
+    down = trajectory_proxies(far[None, ::-1], t, CENTRES, R, ZONE)
+    assert down["reversed_fraction"] == 1.0 and down["gap_fraction"] == 0.0
+    # in, out, in again: two entries, and the closest approach is the distance to the surface
+    y = np.r_[np.linspace(300, 420, 50), np.linspace(420, 300, 50), np.linspace(300, 420, 50)]
+    bounce = np.c_[np.full_like(y, -60.84), y]
+    px = trajectory_proxies(bounce[None], np.arange(len(y)) * 0.1, CENTRES, R, ZONE)
+    assert px["mean_entries"] == 2.0 and px["reentry_fraction"] == 1.0
+    assert px["closest_um"] == pytest.approx(495.14 - 420 - R)
+    assert px["explored_mm2"] > 0 and px["explored_near_mm2"] <= px["explored_mm2"]
+
+
+@pytest.mark.slow
+def test_audit_quick_smoke(tmp_path):
+    from squidflow.jobs.audit import audit_job
+
+    results = tmp_path / "results"
+    (results / "tiny" / "convergence").mkdir(parents=True)
+    (results / "tiny" / "convergence" / "convergence.csv").write_text(
+        "rho,l2_uy_rel,linf_rel,order_l2\n5,,,\n10,0.04,0.07,\n20,0.02,0.04,1.0\n")
+    table = {"tiny": {"preset": "paper", "results": "tiny", "what": "a tiny test variant", "overrides": {
+        "discretisation.rho": 5.0, "flow.evaluator": "direct", "transport.n_bacteria": 4,
+        "transport.horizon": "fixed", "transport.horizon_fixed_s": 0.5, "study.quick_n_base": 4,
+        "figures.grid_nx": 20, "figures.grid_ny": 30}}}
+    out = audit_job(tmp_path / "audit", quick=True, results=results, n_sets=2, verbose=True, table=table, workers=1)
+    card = json.loads((tmp_path / "audit" / "scorecard.json").read_text())
+    rows = {r["id"]: r for r in card["cards"][0]["rows"]}
+    assert set(rows) >= {"F1", "M1", "S3.line", "H1", "P1.peak", "C2", "T1"}
+    assert rows["F4"]["verdict"] == "not checkable"
+    assert rows["C1.l2"]["verdict"] == "not checkable"  # the hand-made table stops at rho = 20
+    nominal = json.loads((tmp_path / "audit" / "tiny" / "metrics.json").read_text())
+    assert rows["M1"]["verdict"] in ("holds", "fails") and rows["M1"]["value"] == nominal["tau_tot_s"]
+    assert card["meta"]["variants"]["tiny"]["n_sets_sweep"] == 40
+    b = card["budgets"]["tiny"]["sources"]
+    assert b["evaluator"]["applies"] is False and b["sampling"]["applies"] is False
+    assert b["density"]["applies"] and b["density"]["rho"] == 8.0
+    md = (tmp_path / "audit" / "scorecard.md").read_text()
+    assert "| M1 |" in md and "Time factor" in md and out["meta"]["mode"] == "quick"
+    with pytest.raises(ValueError, match="allowed: tiny"):
+        audit_job(tmp_path / "x", variants=["nope"], quick=True, results=results, table=table, verbose=False)
