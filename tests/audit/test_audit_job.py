@@ -62,8 +62,21 @@ def test_audit_quick_smoke(tmp_path):
     assert card["meta"]["variants"]["tiny"]["n_sets_sweep"] == 40
     b = card["budgets"]["tiny"]["sources"]
     assert b["evaluator"]["applies"] is False and b["sampling"]["applies"] is False
-    assert b["density"]["applies"] and b["density"]["rho"] == 8.0
+    assert "density" not in b  # quick mode: no new geometry
     md = (tmp_path / "audit" / "scorecard.md").read_text()
     assert "| M1 |" in md and "Time factor" in md and out["meta"]["mode"] == "quick"
     with pytest.raises(ValueError, match="allowed: tiny"):
         audit_job(tmp_path / "x", variants=["nope"], quick=True, results=results, table=table, verbose=False)
+
+
+def test_budget_source_configs():
+    from squidflow import load_config
+    from squidflow.audit.budget import error_budget, source_configs
+
+    c = source_configs(load_config("published-code"))
+    assert c["density"]["discretisation.rho"] == 15.0 and c["sampling"]["metrics.sample_interval"] == 0.05
+    assert c["tolerance"]["transport.rtol"] == pytest.approx(1e-5) and c["evaluator"]["flow.evaluator"] == "direct"
+    p = source_configs(load_config("paper"))
+    assert p["sampling"] is None and p["density"]["discretisation.rho"] == 45.0
+    with pytest.raises(ValueError, match="allowed: tolerance"):
+        error_budget(load_config("paper"), sources=("resolution",))

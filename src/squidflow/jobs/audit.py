@@ -13,7 +13,8 @@ only what is missing, then scores it::
     OUT/scorecard.json, OUT/scorecard.md
 
 ``quick`` runs the sweeps at ``study.quick_n_base`` (64: 640 sets) into OUT and
-the error budget at the nominal point and 4 random sets; the full mode reuses
+the error budget at the nominal point and 4 random sets, without the density
+source (it needs a new geometry per variant); the full mode reuses
 the committed full studies under RESULTS (``docs/results``), runs a missing one
 at the variant's ``n_base`` and the budget over 32 random sets.
 """
@@ -62,10 +63,33 @@ def _sweep_complete(d: Path) -> bool:
     return all((d / f).is_file() for f in ("manifest.json", "results.parquet", "sobol.json", "subsets.json"))
 
 
+def write_study_index(vdir: Path, name: str, spec: dict, cfg: Config, sweep_dir: Path,
+                      seconds: float | None = None) -> Path:
+    """``index.md`` of a variant's study: what it is, its size and wall time, its Sobol' indices."""
+    from .reproduce import _fmt_indices
+
+    man = json.loads((sweep_dir / "manifest.json").read_text())
+    sobol = json.loads((sweep_dir / "sobol.json").read_text())
+    ov = ", ".join(f"`{k} = {v}`" for k, v in spec.get("overrides", {}).items()) or "none"
+    runs = man.get("runs", [])
+    wall = seconds if seconds is not None else sum(r.get("seconds", 0.0) for r in runs)
+    lines = [f"# squidflow study: variant `{name}`", "", spec.get("what", ""), "",
+             f"Preset `{spec['preset']}` with overrides {ov}; config hash `{cfg.hash()[:16]}`.", "",
+             f"- Sweep: N = {man['n_base']}, {man['n_sets']} parameter sets, {man['results']['n_failed']} failed, "
+             f"wall time {wall:.0f} s ([sweep/results.parquet](sweep/results.parquet)).",
+             "- Indices and subsets: [sweep/sobol.json](sweep/sobol.json), [sweep/subsets.json](sweep/subsets.json).",
+             "- Scored in [docs/reproduction.md](../../reproduction.md).", ""]
+    for metric in ("tau_tot_s", "tau_max_s"):
+        lines += [f"## Sobol' indices of {metric} (95 % intervals)", "", *_fmt_indices(sobol, metric), ""]
+    path = vdir / "index.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
 def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, *, quick: bool,
                     n_sets: int, verbose: bool, workers: int | None = None) -> tuple[Any, dict, dict]:
     """Evidence, error budget and provenance (which file each output came from) of one variant."""
-    from ..audit.budget import error_budget
+    from ..audit.budget import SOURCES, error_budget
     from ..audit.evidence import Evidence, load_convergence_csv, load_sweep_table
     from ..audit.proxies import run_proxies
     from ..cavity import build_flow
@@ -122,6 +146,8 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
                           resume=resume, verbose=verbose, workers=workers)
                 analyze_job(sdir, config=cfg)
             t["sweep"] = time.perf_counter() - t0
+            if not quick:
+                write_study_index(vdir, name, spec, cfg, sdir, t["sweep"])
     prov["sweep"] = str(sdir)
 
     # convergence --------------------------------------------------------------------------
@@ -143,7 +169,9 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
     _json(vdir / "proxies.json", px)
     with stage(f"{name}: error budget ({n_sets} sets)", verbose):
         t0 = time.perf_counter()
-        budget = error_budget(cfg, n_sets=n_sets, flow=flow, evaluator=ev_fast)
+        # quick: no density refinement (a new geometry, factorisation and grid per variant: minutes)
+        sources = tuple(x for x in SOURCES if not (quick and x == "density"))
+        budget = error_budget(cfg, n_sets=n_sets, flow=flow, evaluator=ev_fast, sources=sources)
         t["budget"] = time.perf_counter() - t0
     _json(vdir / "budget.json", budget)
 
