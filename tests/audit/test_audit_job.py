@@ -65,6 +65,13 @@ def test_audit_quick_smoke(tmp_path):
     assert "density" not in b  # quick mode: no new geometry
     md = (tmp_path / "audit" / "scorecard.md").read_text()
     assert "| M1 |" in md and "Time factor" in md and out["meta"]["mode"] == "quick"
+    from squidflow.jobs.audit import check_study_config, variant_config
+
+    sweep = tmp_path / "audit" / "tiny" / "sweep"
+    check_study_config(sweep, variant_config("tiny", table), "tiny")  # the same settings: accepted
+    other = {"tiny": {**table["tiny"], "overrides": {**table["tiny"]["overrides"], "transport.n_bacteria": 5}}}
+    with pytest.raises(ValueError, match="transport.n_bacteria = 4 in the folder, 5"):
+        check_study_config(sweep, variant_config("tiny", other), "tiny")
     with pytest.raises(ValueError, match="allowed: tiny"):
         audit_job(tmp_path / "x", variants=["nope"], quick=True, results=results, table=table, verbose=False)
 

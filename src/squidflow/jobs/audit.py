@@ -63,6 +63,27 @@ def _sweep_complete(d: Path) -> bool:
     return all((d / f).is_file() for f in ("manifest.json", "results.parquet", "sobol.json", "subsets.json"))
 
 
+#: Config keys a committed study may differ in from the variant (its size and file layout).
+_STUDY_SIZE_KEYS = ("study.n_base", "study.chunk_size")
+
+
+def check_study_config(sweep_dir: Path, cfg: Config, name: str) -> None:
+    """Refuse a committed study whose config differs from the variant's in anything but its size."""
+    from ..study.sweep import _config_differences
+
+    old = json.loads((sweep_dir / "manifest.json").read_text()).get("config")
+    new = cfg.to_dict()
+    if old is not None:
+        for key in _STUDY_SIZE_KEYS:
+            s, k = key.split(".")
+            old.get(s, {}).pop(k, None)
+            new.get(s, {}).pop(k, None)
+    diffs = _config_differences(old, new)
+    if diffs:
+        raise ValueError(f"variant {name!r}: the committed study {sweep_dir} was made with other settings "
+                         f"({'; '.join(diffs)}); rerun it or fix squidflow/audit/variants.toml")
+
+
 def write_study_index(vdir: Path, name: str, spec: dict, cfg: Config, sweep_dir: Path,
                       seconds: float | None = None) -> Path:
     """``index.md`` of a variant's study: what it is, its size and wall time, its Sobol' indices."""
@@ -148,6 +169,7 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
             t["sweep"] = time.perf_counter() - t0
             if not quick:
                 write_study_index(vdir, name, spec, cfg, sdir, t["sweep"])
+    check_study_config(sdir, cfg, name)
     prov["sweep"] = str(sdir)
 
     # convergence --------------------------------------------------------------------------
