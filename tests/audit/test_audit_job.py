@@ -55,7 +55,7 @@ def test_audit_quick_smoke(tmp_path):
     card = json.loads((tmp_path / "audit" / "scorecard.json").read_text())
     rows = {r["id"]: r for r in card["cards"][0]["rows"]}
     assert set(rows) >= {"F1", "M1", "S3.line", "H1", "P1.peak", "C2", "T1"}
-    assert rows["F4"]["verdict"] == "not checkable"
+    assert rows["F4"]["verdict"] in ("holds", "fails")  # vortex centres computed for the tiny flow
     assert rows["C1.l2"]["verdict"] == "not checkable"  # the hand-made table stops at rho = 20
     nominal = json.loads((tmp_path / "audit" / "tiny" / "metrics.json").read_text())
     assert rows["M1"]["verdict"] in ("holds", "fails") and rows["M1"]["value"] == nominal["tau_tot_s"]

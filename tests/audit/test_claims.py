@@ -47,7 +47,7 @@ def test_table_is_complete_and_well_formed():
 
 
 def test_uncheckable_and_missing_evidence_are_not_checkable():
-    assert evaluate(claim("F4"), _ev()).verdict == "not checkable"
+    assert evaluate(claim("F4"), _ev()).verdict == "not checkable"  # no vortex centres saved
     o = evaluate(claim("M1"), _ev())  # no metrics at all
     assert o.verdict == "not checkable" and "metrics" in o.detail
 
@@ -280,3 +280,29 @@ def test_time_factor_fit():
     assert fit_time_factor({**vals, "e": None}, {**paper, "e": 1.0})["n_claims"] == 4
     with pytest.raises(ValueError, match="confidence"):
         fit_time_factor(vals, paper, confidence=1.5)
+
+
+def test_vortex_claims_and_centres():
+    from squidflow.audit.vortices import vortex_centres
+
+    x = np.linspace(-100.0, 100.0, 41)
+    y = np.linspace(400.0, 600.0, 41)
+    X, Y = np.meshgrid(x, y)
+    far = np.array([[1e4, 1e4]] * 4)
+    rot = np.stack([-(Y - 503.0), X - 7.0], axis=-1)  # solid-body rotation about (7, 503)
+    c = vortex_centres(x, y, rot, np.ones(X.shape, bool), far, 45.0)
+    assert len(c) == 1 and c[0]["x"] == pytest.approx(7.0, abs=1.0) and c[0]["y"] == pytest.approx(503.0, abs=1.0)
+    saddle = np.stack([X - 7.0, -(Y - 503.0)], axis=-1)
+    assert vortex_centres(x, y, saddle, np.ones(X.shape, bool), far, 45.0) == []
+    near = np.array([[7.0, 503.0]] * 4)  # the centre sits inside an appendage: skipped
+    assert vortex_centres(x, y, rot, np.ones(X.shape, bool), near, 45.0) == []
+
+    cen = [[189.16, 614.86], [60.84, 495.14], [-189.16, 614.86], [-60.84, 495.14]]
+    def vx(ys):
+        return {"appendage_centres_um": cen, "phases": [
+            {"a": a, "centres": [{"x": s * 230.0, "y": yy, "distance_um": 100.0} for s in (-1, 1) for yy in ys]}
+            for a in (1.0, 0.25)]}
+    assert _verdict("F4", vortices=vx([536.0])) == "holds"
+    assert _verdict("F5", vortices=vx([720.0])) == "holds"
+    assert _verdict("F5", vortices=vx([536.0])) == "fails"  # not downstream of the appendages
+    assert _verdict("F4", vortices=vx([])) == "fails"

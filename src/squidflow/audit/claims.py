@@ -229,6 +229,20 @@ def p_poiseuille(ev: Evidence, max_dev: float):
                                                  f"{max_dev:.0%}); flux toward the outlet {q:.4g} µm²/s"), 0.0
 
 
+def p_vortices(ev: Evidence, a: float, min_count: int, within: float, downstream: bool):
+    vx = ev.get("vortices")
+    ph = [p for p in vx["phases"] if abs(p["a"] - a) < 1e-9]
+    if not ph:
+        raise MissingEvidence(f"no vortex centres at a = {a:g}")
+    R = ev.get("settings")["appendage_radius_um"]
+    top = max(c[1] for c in vx["appendage_centres_um"]) + R
+    sel = [c for c in ph[0]["centres"] if c["distance_um"] <= within and (not downstream or c["y"] > top)]
+    where = f"downstream (y > {top:.0f} µm) " if downstream else ""
+    pts = ", ".join(f"({c['x']:.0f}, {c['y']:.0f})" for c in sel) or "none"
+    return len(sel), bool(len(sel) >= min_count), (f"a = {a:g}: {len(sel)} vortex centres {where}within "
+                                                   f"{within:g} µm of an appendage centre: {pts}"), 0.0
+
+
 def p_inhale_reversal(ev: Evidence, min_fraction: float):
     ph = ev.get("flow")["phases"]
     ex = [p for p in ph if p["a"] == 1.0][0]["reversed_fraction_outside_zones"]
@@ -375,7 +389,7 @@ PREDICATES: dict[str, Callable[..., tuple]] = {
     "deep_mean_above": p_deep_mean_above, "dropoff": p_dropoff, "weaker_peak": p_weaker_peak,
     "heavier_tail": p_heavier_tail, "sobol_set": p_sobol_set, "sobol_top": p_sobol_top,
     "flow_fastest_at_appendages": p_flow_fastest_at_appendages, "flow_peak": p_flow_peak,
-    "poiseuille": p_poiseuille, "inhale_reversal": p_inhale_reversal, "convergence": p_convergence,
+    "poiseuille": p_poiseuille, "vortices": p_vortices, "inhale_reversal": p_inhale_reversal, "convergence": p_convergence,
     "order": p_order, "heatmap": p_heatmap, "heatmap_linear": p_heatmap_linear, "proxy": p_proxy,
     "least_effect": p_least_effect,
 }
@@ -414,13 +428,13 @@ CLAIMS: tuple[Claim, ...] = (
           "max deviation of u_y across the narrow section from Poiseuille of the same flux; sign of the flux",
           "deviation ≤ 5 % and flux > 0", "qualitative", "poiseuille", args=dict(max_dev=0.05)),
     Claim("F4", "two vortical regions near the appendages upstream of the outlet at exhale",
-          "vortex count", "not checked", "uncheckable", "",
-          args=dict(why="needs a vortex identification on the flow field; flow.json records no vortices and "
-                        "the claim is read off streamline plots")),
+          "vortex centres (zeros of u with complex gradient eigenvalues, squidflow.audit.vortices) at a = 1",
+          "≥ 2 centres within 2 zone radii (225 µm) of an appendage centre", "qualitative", "vortices",
+          args=dict(a=1.0, min_count=2, within=225.0, downstream=False)),
     Claim("F5", "toward inhale the outlet flow weakens; two vortices downstream of the appendages",
-          "vortex count", "not checked", "uncheckable", "",
-          args=dict(why="as F4: a statement about streamline patterns; the weakening outlet flow is "
-                        "prescribed by a(t)")),
+          "vortex centres at a = 0.25 downstream of the appendages (y > highest centre + R); the weakening "
+          "outlet flow is prescribed by a(t)", "≥ 2 such centres within 225 µm of an appendage centre",
+          "qualitative", "vortices", args=dict(a=0.25, min_count=2, within=225.0, downstream=True)),
     Claim("F6", "at inhale ventilation nearly absent, flow briefly reversed away from the vortices",
           "share of the cavity outside the critical zones with u_y < 0 at inhale (a = 0) and exhale",
           "inhale share > exhale share and ≥ 0.1", "qualitative", "inhale_reversal",

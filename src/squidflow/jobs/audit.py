@@ -5,6 +5,7 @@ evidence the claim predicates need (:mod:`squidflow.audit.evidence`), running
 only what is missing, then scores it::
 
     OUT/<variant>/flow/flow.json      unless committed (RESULTS/<results>/flow/ or the flow_from variant's)
+    OUT/<variant>/flow/vortices.json  the same (vortex centres per phase, squidflow.audit.vortices)
     OUT/<variant>/metrics.json        the nominal run (always; about a second)
     OUT/<variant>/sweep/              unless committed: the Saltelli sweep and its analysis
     OUT/<variant>/convergence/        unless committed (or the convergence_from variant's)
@@ -113,6 +114,7 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
     from ..audit.budget import SOURCES, error_budget
     from ..audit.evidence import Evidence, load_convergence_csv, load_sweep_table
     from ..audit.proxies import run_proxies
+    from ..audit.vortices import flow_vortices
     from ..cavity import build_flow
     from ..fields import make_evaluator
     from ..study.analysis import analyze_job
@@ -146,6 +148,14 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
         fpath = vdir / "flow" / "flow.json"
     prov["flow"] = str(fpath)
     flow_info = json.loads(fpath.read_text())
+    vpath = _first(committed(src, "flow", "vortices.json"), out / src / "flow" / "vortices.json")
+    if vpath is None:
+        with stage(f"{name}: vortex centres", verbose):
+            t0 = time.perf_counter()
+            vpath = vdir / "flow" / "vortices.json"
+            _json(vpath, flow_vortices(cfg, flow))
+            t["vortices"] = time.perf_counter() - t0
+    prov["vortices"] = str(vpath)
 
     # nominal metrics ----------------------------------------------------------------------
     res = simulate(cfg, flow=flow, evaluator=ev_fast)
@@ -209,6 +219,7 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
         "sobol": json.loads((sdir / "sobol.json").read_text()),
         "subsets": json.loads((sdir / "subsets.json").read_text()),
         "sweep": load_sweep_table(sdir), "convergence": load_convergence_csv(cpath), "proxies": px,
+        "vortices": json.loads(vpath.read_text()),
         "settings": settings,
     })
     info = {"provenance": prov, "seconds": t, "config_hash": cfg.hash(), "preset": cfg.preset,
