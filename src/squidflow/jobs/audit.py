@@ -199,13 +199,20 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
         px = run_proxies(cfg, flow, ev_fast)
         t["proxies"] = time.perf_counter() - t0
     _json(vdir / "proxies.json", px)
-    with stage(f"{name}: error budget ({n_sets} sets)", verbose):
-        t0 = time.perf_counter()
-        # quick: no density refinement (a new geometry, factorisation and grid per variant: minutes)
-        sources = tuple(x for x in SOURCES if not (quick and x == "density"))
-        budget = error_budget(cfg, n_sets=n_sets, flow=flow, evaluator=ev_fast, sources=sources)
-        t["budget"] = time.perf_counter() - t0
-    _json(vdir / "budget.json", budget)
+    # quick: no density refinement (a new geometry, factorisation and grid per variant: minutes)
+    sources = tuple(x for x in SOURCES if not (quick and x == "density"))
+    bpath = vdir / "budget.json"
+    budget = json.loads(bpath.read_text()) if bpath.is_file() else None
+    if budget is None or (budget.get("config_hash"), budget.get("n_sets"), tuple(budget.get("sources", {}))) \
+            != (cfg.hash(), n_sets, sources):
+        with stage(f"{name}: error budget ({n_sets} sets)", verbose):
+            t0 = time.perf_counter()
+            budget = error_budget(cfg, n_sets=n_sets, flow=flow, evaluator=ev_fast, sources=sources)
+            budget["config_hash"] = cfg.hash()
+            t["budget"] = time.perf_counter() - t0
+        _json(bpath, budget)
+    else:
+        prov["budget"] = f"{bpath} (reused: same config, sets and sources)"
 
     grid = flow_info["grid"]
     spacing = max((grid["x_um"][1] - grid["x_um"][0]) / (grid["nx"] - 1),
