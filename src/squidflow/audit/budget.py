@@ -8,7 +8,9 @@ changed in one numerical setting at a time:
 source        change
 ============  =====================================================================
 tolerance     both integrator tolerances 100× tighter (MODEL.md §4)
-density       ``discretisation.rho`` × ``refine`` (a new geometry and flow solve)
+density       ``discretisation.rho`` × ``refine`` (a new geometry and flow solve); both
+              densities with the direct evaluator, so that no grid is precomputed and
+              the change is the density's alone
 evaluator     ``flow.evaluator`` = direct (the exact sum instead of the fast grid)
 sampling      ``metrics.sample_interval`` halved (sampled metrics only; continuous
               metrics have no sampling interval, so the source is 0 by construction)
@@ -33,7 +35,7 @@ from ..transport import simulate_batch
 
 __all__ = ["SOURCES", "error_budget", "source_configs"]
 
-SOURCES = ("tolerance", "density", "evaluator", "sampling")
+SOURCES = ("tolerance", "evaluator", "density", "sampling")
 METRICS = ("tau_tot_s", "tau_max_s")
 
 
@@ -91,6 +93,7 @@ def error_budget(cfg: Config, *, n_sets: int = 32, seed: int = 20251217, tighten
     out: dict[str, Any] = {"n_sets": n_sets, "seed": seed, "tighten": tighten, "refine": refine,
                            "rho": cfg["discretisation.rho"], "base": {m: base[m].tolist() for m in METRICS},
                            "params": P.tolist(), "seconds": {"base": base_s}, "sources": {}}
+    direct_base = None
     for s in sources:
         c = cfgs[s]
         if c is None:
@@ -98,13 +101,21 @@ def error_budget(cfg: Config, *, n_sets: int = 32, seed: int = 20251217, tighten
                                                           "sets_mean_abs_s": 0.0, "sets_max_abs_s": 0.0,
                                                           "sets_mean_rel": 0.0} for m in METRICS}}
             continue
+        ref = base
         if s == "density":
-            other, sec = _metrics(c, P)
+            # direct sums at both densities: the change is the density's alone (no grid to precompute)
+            if direct_base is None:
+                direct_base, out["seconds"]["direct_base"] = _metrics(cfg, P, flow, make_evaluator("direct", flow, cfg))
+            ref = direct_base
+            c = c.with_overrides({"flow.evaluator": "direct"})
+            fine = build_flow(c)
+            other, sec = _metrics(c, P, fine, make_evaluator("direct", fine, c))
         elif s == "evaluator":
             other, sec = _metrics(c, P, flow, make_evaluator("direct", flow, c))
+            direct_base = other  # the density source compares with it
         else:
             other, sec = _metrics(c, P, flow, evaluator)
-        out["sources"][s] = {"applies": True, **_compare(base, other)}
+        out["sources"][s] = {"applies": True, **_compare(ref, other)}
         out["seconds"][s] = sec
         if s == "density":
             out["sources"][s]["rho"] = c["discretisation.rho"]
