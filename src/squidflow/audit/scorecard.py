@@ -97,7 +97,7 @@ def render_markdown(cards: Sequence[Mapping[str, Any]], budgets: Mapping[str, An
     lines += ["Verdicts: holds / **fails** / n/c (not checkable). `(?)` = within the numerical error budget "
               "of its pass/fail boundary (not beyond numerical doubt).", "",
               "## All claims (raw values)", "",
-              "| claim | rule | paper | " + " | ".join(names) + " |",
+              "| claim | rule | paper's value | " + " | ".join(names) + " |",
               "|---|---|---|" + "---|" * len(names)]
     for c in CLAIMS:
         cells = []
