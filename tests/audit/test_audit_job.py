@@ -87,3 +87,13 @@ def test_budget_source_configs():
     assert p["sampling"] is None and p["density"]["discretisation.rho"] == 45.0
     with pytest.raises(ValueError, match="allowed: tolerance"):
         error_budget(load_config("paper"), sources=("resolution",))
+
+
+def test_cli_audit_rejects_bad_arguments(tmp_path, capsys):
+    from squidflow.cli import main
+
+    assert main(["audit", "--variants", "nope", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("squidflow audit: error: --variants: got 'nope'; allowed: paper, published-code")
+    assert main(["audit", "--n-sets", "-1", "--out", str(tmp_path)]) == 2
+    assert "--n-sets: got -1; allowed: an integer >= 0" in capsys.readouterr().err
