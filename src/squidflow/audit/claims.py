@@ -413,10 +413,6 @@ def _sobol(cid, words, metric, index, expected, mode):
     return out
 
 
-def _third(name, rng):
-    return {name: rng}
-
-
 CLAIMS: tuple[Claim, ...] = (
     # ---- flow (Fig 3)
     Claim("F1", "flow fastest at the appendage surfaces in every phase",
