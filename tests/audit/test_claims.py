@@ -276,6 +276,7 @@ def test_time_factor_fit():
     vals = {k: HYPOTHESIS * v * math.exp(0.1 * rng.standard_normal()) for k, v in paper.items()}
     f = fit_time_factor(vals, paper)
     assert f["interval"][0] < f["factor"] < f["interval"][1] and f["n_claims"] == 4
+    assert f["hypothesis_inside"] is True  # noise of 10 % around 2π: 2π is inside (fixed seed)
     assert fit_time_factor({"a": 1.0}, paper)["factor"] is None
     assert fit_time_factor({**vals, "e": None}, {**paper, "e": 1.0})["n_claims"] == 4
     with pytest.raises(ValueError, match="confidence"):
