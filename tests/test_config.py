@@ -91,3 +91,22 @@ def test_public_api_names_resolve():
 
     for name in squidflow.__all__:
         assert getattr(squidflow, name) is not None
+
+
+def test_hash_as_of_an_older_config_without_later_keys():
+    """A result made before a section existed keeps its identity while the new keys sit at their defaults."""
+    import hashlib
+    import json
+
+    cfg = load_config("paper")
+    old = {s: v for s, v in cfg.to_dict().items() if s != "motility"}
+    old_hash = hashlib.sha256(json.dumps(old, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    assert cfg.hash() != old_hash
+    assert cfg.hash_as_of(old) == old_hash
+    assert cfg.hash_as_of(None) == cfg.hash()
+    # a new key away from its default is a real difference
+    moved = load_config("paper", overrides={"motility.swim_speed": 30.0})
+    assert moved.hash_as_of(old) == moved.hash()
+    # a key the older config had still counts
+    other = load_config("paper", overrides={"nominal.U_B": 130.0})
+    assert other.hash_as_of(old) != old_hash

@@ -322,6 +322,28 @@ class Config(Mapping[str, Any]):
         blob = json.dumps(sub, sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()
 
+    def hash_as_of(self, old: Mapping[str, Mapping[str, Any]] | None) -> str:
+        """The hash an older squidflow recorded for this config, given the config it recorded.
+
+        Keys this config has and ``old`` lacks were added to squidflow after ``old``
+        was written.  Every new key's preset default keeps the older behaviour (the
+        rule for adding keys, docs/model.md), so when each such key is at its preset
+        default the hash covers only the keys ``old`` has; otherwise, or without
+        ``old``, it is :meth:`hash`.
+        """
+        if not isinstance(old, Mapping):
+            return self.hash()
+        defaults = load_config(self.preset)._data
+        sub: dict[str, dict[str, Any]] = {}
+        for s, keys in self._data.items():
+            for k, v in keys.items():
+                if s in old and k in old[s]:
+                    sub.setdefault(s, {})[k] = v
+                elif defaults.get(s, {}).get(k, object()) != v:
+                    return self.hash()
+        blob = json.dumps(sub, sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()
+
     def geometry_hash(self) -> str:
         """Hash of everything that determines the basis fields (MODEL.md §3)."""
         return self.hash(GEOMETRY_SECTIONS)

@@ -79,7 +79,7 @@ def check_study_config(sweep_dir: Path, cfg: Config, name: str) -> None:
             s, k = key.split(".")
             old.get(s, {}).pop(k, None)
             new.get(s, {}).pop(k, None)
-    diffs = _config_differences(old, new)
+    diffs = _config_differences(old, new, load_config(cfg.preset).to_dict())
     if diffs:
         raise ValueError(f"variant {name!r}: the committed study {sweep_dir} was made with other settings "
                          f"({'; '.join(diffs)}); rerun it or fix squidflow/audit/variants.toml")
@@ -127,6 +127,8 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
     cfg = variant_config(name, variants)
     vdir = out / name
     vdir.mkdir(parents=True, exist_ok=True)
+    cpath = vdir / "config.toml"
+    old_config = tomllib.loads(cpath.read_text()) if cpath.is_file() else None
     cfg.write(vdir)
 
     def committed(v: str, *parts: str) -> Path | None:
@@ -203,8 +205,8 @@ def gather_evidence(name: str, variants: dict, out: Path, results: Path | None, 
     sources = tuple(x for x in SOURCES if not (quick and x == "density"))
     bpath = vdir / "budget.json"
     budget = json.loads(bpath.read_text()) if bpath.is_file() else None
-    if budget is None or (budget.get("config_hash"), budget.get("n_sets"), tuple(budget.get("sources", {}))) \
-            != (cfg.hash(), n_sets, sources):
+    if budget is None or budget.get("config_hash") not in (cfg.hash(), cfg.hash_as_of(old_config)) \
+            or (budget.get("n_sets"), tuple(budget.get("sources", {}))) != (n_sets, sources):
         with stage(f"{name}: error budget ({n_sets} sets)", verbose):
             t0 = time.perf_counter()
             budget = error_budget(cfg, n_sets=n_sets, flow=flow, evaluator=ev_fast, sources=sources)

@@ -261,19 +261,26 @@ def _short(key: str, value: Any) -> str:
     return json.dumps(value)
 
 
-def _config_differences(old: dict | None, new: dict | None) -> list[str]:
+def _config_differences(old: dict | None, new: dict | None, defaults: dict | None = None) -> list[str]:
+    """``section.key`` differences; with ``defaults``, a key ``old`` lacks (added to
+    squidflow later) counts only when ``new`` sets it away from its default."""
     if not isinstance(old, dict) or not isinstance(new, dict):
         return []
     diffs = []
     for s in sorted(set(old) | set(new)):
         a, b = old.get(s, {}), new.get(s, {})
         for k in sorted(set(a) | set(b)):
+            if defaults is not None and k not in a and k in b and defaults.get(s, {}).get(k) == b[k]:
+                continue
             if a.get(k) != b.get(k):
                 diffs.append(f"{s}.{k} = {json.dumps(a.get(k))} in the folder, {json.dumps(b.get(k))} in this run")
     return diffs
 
 
 def _check_resume(out: Path, manifest: dict, identity: dict, cfg: Config | None) -> None:
+    if cfg is not None and manifest.get("config_hash") == cfg.hash_as_of(manifest.get("config")):
+        # made before some config keys existed, and those keys are at their defaults
+        identity = dict(identity, config_hash=manifest["config_hash"])
     bad = [f"{k}: {_short(k, manifest.get(k, _IDENTITY_DEFAULTS.get(k)))} in the folder, "
            f"{_short(k, identity[k])} in this run"
            for k in IDENTITY_KEYS if manifest.get(k, _IDENTITY_DEFAULTS.get(k)) != identity[k]]
