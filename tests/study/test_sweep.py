@@ -325,3 +325,43 @@ def test_sets_that_raise_fail_alone(tmp_path, tiny_squid):
     assert table.message[bad].str.contains("outside the cavity").all()
     assert (table.status[~bad] == 0).all()
     assert np.isfinite(table.loc[~bad, ["tau_tot_s", "tau_max_s"]].to_numpy()).all()
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_ctrl_c_exits_cleanly_keeping_finished_chunks(tmp_path, workers):
+    """SIGINT (Ctrl-C, sent to the whole process group as a terminal does) mid-sweep: exit status 130,
+    the one-line message, no traceback, every finished chunk kept and verified, no results.parquet;
+    --resume then reuses those chunks and gives the uninterrupted table."""
+    n_chunks = 8
+    ref = ishigami(tmp_path / "ref").drop(columns=TIMING)
+    out = tmp_path / "sw"
+    argv = [sys.executable, "-m", "squidflow.cli", "sweep", "--model", "ishigami-slow", "--n-base", "8", "--seed",
+            "3", "--chunk-size", "8", "--workers", workers, "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(out.glob("chunks/*.sha256"))) < 2:
+            assert proc.poll() is None, "the sweep finished before it could be interrupted"
+            assert time.monotonic() < deadline, "no chunk was written within 120 s"
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert stderr.rstrip().endswith("squidflow sweep: interrupted; finished chunks are kept, continue with --resume")
+    assert "Traceback" not in stderr
+    assert not (out / "results.parquet").exists()
+    kept = _valid_chunks(out)
+    assert 2 <= len(kept) < n_chunks
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["runs"] == [] and "results" not in man  # the interrupted run is not recorded as finished
+
+    r = cli(*argv[4:], "--resume")
+    assert r.returncode == 0, r.stderr
+    assert f"resuming: {len(kept)} of {n_chunks} chunks finished and verified (reused)" in r.stderr
+    assert {name: m for name, m in _valid_chunks(out).items() if name in kept} == kept
+    pd.testing.assert_frame_equal(read_results(out).drop(columns=TIMING), ref)
