@@ -224,6 +224,15 @@ def test_files_figure_and_configs(run):
     assert labels == SWITCH_NAMES
     texts = {t.get_text().strip() for t in fig.axes[0].texts}
     assert "no effect (needs sampled metrics)" in texts and "no effect on the nominal run (study only)" in texts
+    # the bars are the relative changes (%) of the rows that change the metrics, and only those
+    from matplotlib.patches import Rectangle
+
+    for ax, variant in zip(fig.axes, (A.PLUS, A.MINUS)):
+        moved = [r for r in rows if r["variant"] == variant and r["effect"] == "changes the metrics"]
+        bars = [p for p in ax.get_children() if isinstance(p, Rectangle) and p is not ax.patch]
+        want = sorted(100 * r[c] for r in moved for c in ("rel_tot", "rel_max") if math.isfinite(r[c]))
+        np.testing.assert_allclose(sorted(b.get_width() for b in bars), want, rtol=1e-12, atol=1e-12)
+        assert len(bars) == 2 * len(moved)
 
 
 def test_small_study_per_variant(tmp_path):

@@ -180,8 +180,26 @@ def test_study_rejects_bad_arguments(cfg, rhos, shape, match):
 def test_figure_rebuilds_from_csv(job):
     from squidflow.figures.convergence import convergence_figure
 
-    fig = convergence_figure(read_table(job[0] / "convergence.csv"))
+    from matplotlib.lines import Line2D
+
+    from squidflow.figures.convergence import SERIES
+
+    table = read_table(job[0] / "convergence.csv")
+    fig = convergence_figure(table)
     assert len(fig.axes) >= 2
+    # panel A plots the csv's differences against ρ (positive ones), panel B its observed orders
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    orders = {ln.get_label(): ln for ln in fig.axes[1].get_lines()}
+    rho = np.asarray(table["rho"], float)
+    for dcol, ocol, label, _, _ in SERIES:
+        d = np.asarray(table[dcol], float)
+        ok = np.isfinite(d) & (d > 0)
+        np.testing.assert_array_equal(lines[label].get_xdata(), rho[ok])
+        np.testing.assert_array_equal(lines[label].get_ydata(), d[ok])
+        p = np.asarray(table[ocol], float)
+        if np.isfinite(p).any():
+            np.testing.assert_array_equal(orders[label].get_ydata(), p[np.isfinite(p)])
+    assert all(isinstance(ln, Line2D) for ln in lines.values())
 
 
 # --------------------------------------------------------------------------- CLI

@@ -170,6 +170,23 @@ def test_render_from_npz_alone(flow_run, tmp_path, monkeypatch):
     d = job.load_flow_fields(tmp_path / job.FIELDS_FILE)
     assert d["geometry"].n_stokeslets == flow_run[1]["n_stokeslets"]
     assert d["grid"].shape == (50, 40)
+    # what Fig 3 shows is the saved fields' speed |U_C v_c + U_B a v_b| at each phase (floored at 1 µm/s)
+    from matplotlib.collections import QuadMesh
+
+    from squidflow.figures.flow import figure3
+
+    g = d["grid"]
+    fig = figure3(d["geometry"], g, phase_t=d["phase_t"], phase_a=d["phase_a"], U_B=d["U_B"], U_C=d["U_C"],
+                  omega=d["omega"], convention=d["convention"], profile=d["profile"])
+    meshes = [c for ax in fig.axes if ax.get_label() != "<colorbar>" for c in ax.collections
+              if isinstance(c, QuadMesh)]
+    assert len(meshes) == len(d["phase_a"])
+    for mesh, a in zip(meshes, d["phase_a"]):
+        u = d["U_C"] * g.v_c + d["U_B"] * a * g.v_b
+        want = np.where(g.inside, np.maximum(np.hypot(u[..., 0], u[..., 1]), 1.0), np.nan)
+        got = np.ma.asarray(mesh.get_array()).reshape(want.shape)
+        np.testing.assert_array_equal(np.ma.getmaskarray(got), ~g.inside)
+        np.testing.assert_allclose(got.filled(np.nan), want, rtol=1e-12, equal_nan=True)
 
 
 def test_mp4_without_ffmpeg_is_a_clear_error(small_cfg, tmp_path, monkeypatch):

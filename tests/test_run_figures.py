@@ -126,6 +126,15 @@ def test_figures_rebuilt_from_saved_files_alone(tiny_run, tmp_path, monkeypatch)
     assert sorted(p.name for p in paths) == sorted(FIGURES)
     _check_figures(out, n_frames=cfg["figures.animation_frames"])
     assert (out / ft.FIELDS_FILE).read_bytes() == before  # reused, not resampled
+    # Fig 5 shows the saved raster, the saved totals and the τ_tot line of the saved metrics
+    run = ft.load_run(out)
+    grid, convention = ft.run_fields(out)
+    fig = ft.figure5(run, grid, convention=convention)
+    ax_b, ax_c = fig.axes[1], fig.axes[2]
+    with np.load(src / "trajectories.npz") as z:
+        np.testing.assert_array_equal(ax_b.images[0].get_array(), z["raster"].astype(float))
+        np.testing.assert_array_equal(ax_c.get_lines()[0].get_ydata(), z["total_s"])
+        assert [ln.get_ydata()[0] for ln in ax_c.get_lines()[1:]] == [float(z["tau_tot_s"])]
 
 
 def test_missing_fields_are_resampled_from_config(tiny_run, tmp_path, monkeypatch):

@@ -255,6 +255,84 @@ def run_tests(tests: list[str], env: dict[str, str], timeout: float) -> tuple[st
     return ("passed" if r.returncode == 0 else "failed"), dt, (tail[0] if tail else r.stdout.strip()[-200:])
 
 
+_PRELOAD = ("numpy", "scipy", "scipy.stats", "scipy.optimize", "scipy.spatial", "scipy.linalg", "scipy.integrate",
+            "pandas", "pyarrow", "pyarrow.parquet", "SALib", "SALib.analyze.sobol", "SALib.sample.sobol", "numba",
+            "tomllib", "pytest")
+
+
+class ForkRunner:
+    """Run each test subset in a child forked from a parent that has imported the heavy third-party
+    packages (never squidflow): the child imports squidflow, the tests and the (mutated) module afresh."""
+
+    def __init__(self, env: dict[str, str]):
+        import importlib
+        import importlib.util
+
+        for k, v in env.items():
+            os.environ[k] = v
+        for k in set(os.environ) - set(env):
+            del os.environ[k]
+        sys.path.insert(0, str(ROOT / "src"))
+        spec = importlib.util.spec_from_file_location("squidflow._numba_cache", env["MUTATE_NUMBA_CACHE_PY"])
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        pinned = env["MUTATE_PIN_HASH"]
+        mod.source_hash = lambda: pinned
+        self._pin = mod
+        for name in _PRELOAD:
+            try:
+                importlib.import_module(name)
+            except ImportError:
+                pass
+
+    def run(self, tests: list[str], timeout: float) -> tuple[str, float, str]:
+        import signal
+        import tempfile
+
+        log = tempfile.TemporaryFile(mode="w+")
+        t0 = time.perf_counter()
+        pid = os.fork()
+        if pid == 0:  # child
+            code = 3
+            try:
+                os.chdir(ROOT)
+                os.dup2(log.fileno(), 1)
+                os.dup2(log.fileno(), 2)
+                for name in [m for m in sys.modules if m == "squidflow" or m.startswith(("squidflow.", "tests"))]:
+                    del sys.modules[name]
+                sys.modules["squidflow._numba_cache"] = self._pin
+                if os.environ.get("MUTATE_SHARED_CACHE"):
+                    import squidflow.cache as c
+
+                    shared = Path(os.environ["MUTATE_SHARED_CACHE"])
+                    c.default_cache_dir = lambda: shared
+                import pytest
+
+                code = int(pytest.main([*tests, "-x", "-q", "-p", "no:cacheprovider", "-o", "addopts=",
+                                        "-W", "error::RuntimeWarning", "--no-header"]))
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        deadline = t0 + timeout
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if time.perf_counter() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return "timeout", time.perf_counter() - t0, ""
+            time.sleep(0.05)
+        dt = time.perf_counter() - t0
+        log.seek(0)
+        out = log.read()
+        log.close()
+        rc = os.waitstatus_to_exitcode(status)
+        tail = [ln for ln in out.splitlines() if ln.startswith(("FAILED", "ERROR"))][:1]
+        return ("passed" if rc == 0 else "failed"), dt, (tail[0] if tail else out.strip()[-200:])
+
+
 def _restore(path: Path, data: bytes, stat: os.stat_result) -> None:
     path.write_bytes(data)
     os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
@@ -268,14 +346,19 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=400.0, help="seconds per mutant (default 400)")
     ap.add_argument("--report", default=str(ROOT / "tools" / "mutation-report.json"))
     ap.add_argument("--numba-cache", default=str(Path.home() / ".cache" / "squidflow-mutate" / "numba"))
+    ap.add_argument("--no-fork", action="store_true",
+                    help="a fresh interpreter per mutant (slower) instead of forking a pre-imported parent")
     ap.add_argument("--shared-cache", default=str(Path.home() / ".cache" / "squidflow-mutate" / "cache"),
                     help="flow/grid cache of the targets that may share one")
     args = ap.parse_args(argv)
     targets = args.target or list(TARGETS)
-    sys.path.insert(0, str(ROOT / "src"))
-    from squidflow._numba_cache import source_hash
+    # the unmutated numba cache key, without importing squidflow (forked children must import it afresh)
+    import importlib.util
 
-    pin = source_hash()
+    spec = importlib.util.spec_from_file_location("_mutate_numba_cache", SRC / "_numba_cache.py")
+    nc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(nc)
+    pin = nc.source_hash()
     report_path = Path(args.report)
     report = json.loads(report_path.read_text()) if report_path.is_file() and not args.list else {}
     for target in targets:
@@ -291,7 +374,11 @@ def main(argv=None) -> int:
             print(f"{target}: {len(mutants)} mutants")
             continue
         env = _env(args.shared_cache if share else None, args.numba_cache, pin)
-        status, dt, detail = run_tests(tests, env, args.timeout * 3)
+        if args.no_fork:
+            runner = lambda tests, timeout: run_tests(tests, env, timeout)  # noqa: E731
+        else:
+            runner = ForkRunner(env).run
+        status, dt, detail = runner(tests, args.timeout * 3)
         print(f"[{target}] baseline: {status} in {dt:.0f} s", flush=True)
         if status != "passed":
             print(f"[{target}] the test subset fails on the unmutated source: {detail}", file=sys.stderr)
@@ -302,7 +389,7 @@ def main(argv=None) -> int:
             for m, mutated in mutants:
                 path.write_bytes(mutated)
                 try:
-                    status, m.seconds, m.detail = run_tests(tests, env, args.timeout)
+                    status, m.seconds, m.detail = runner(tests, args.timeout)
                 finally:
                     _restore(path, original, st)
                 m.status = {"failed": "killed", "passed": "survived"}.get(status, status)

@@ -196,7 +196,7 @@ def _sweep_folder_command(args) -> int:
 
             for path in render_study_figures(args.directory):
                 print(path)
-    except ValueError as exc:  # ConfigError is a ValueError
+    except (ValueError, FileNotFoundError) as exc:  # ConfigError is a ValueError
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -1,7 +1,8 @@
 """One tiny ``squidflow reproduce --scale quick`` through the CLI, shared by the e2e tests.
 
 Everything is made small through the CLI's own ``--set`` options: ρ = 5, 3
-bacteria, one breath cycle, the direct evaluator (no grid precompute), a 24 × 30
+bacteria started at Y0 = 180 µm (so that one reaches a zone in so short a run), one breath
+cycle, the direct evaluator (no grid precompute), a 24 × 30
 figure grid, 2 animation frames, ``study.quick_n_base`` = 2 (20 sets), 4 × 4
 heatmap bins.  Only the convergence stage's densities, which ``reproduce`` takes
 from :data:`squidflow.jobs.convergence.DEFAULT_RHOS` (5, 10, 20, 30) and which
@@ -19,6 +20,7 @@ TINY = {
     "transport.n_bacteria": 3,
     "transport.horizon_cycles": 1.0,
     "transport.figure_cycles": 1.0,
+    "nominal.Y0": 180.0,
     "flow.evaluator": "direct",
     "figures.grid_nx": 24,
     "figures.grid_ny": 30,

@@ -84,10 +84,12 @@ def test_cli_analyze_reproduces_the_analysis_and_refuses_failed_rows(repro, tmp_
     assert cli.main(["analyze", str(d)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("squidflow analyze: error:") and "--policy" in err and "Traceback" not in err
-    assert cli.main(["analyze", str(d), "--policy", "drop-groups"]) == 0
+    assert cli.main(["analyze", str(d), "--policy", "drop-groups"]) == 2  # 2 groups: 1 left is too few
+    assert "at least 2 are needed" in capsys.readouterr().err
+    assert cli.main(["analyze", str(d), "--policy", "impute-mean"]) == 0
     capsys.readouterr()
     meta = json.loads((d / "sobol.json").read_text())["meta"]
-    assert json.dumps(meta).count("drop-groups") >= 1
+    assert "impute-mean" in json.dumps(meta)
 
 
 def test_cli_figures_rebuilds_the_study_figures_from_files(repro, tmp_path, capsys, monkeypatch):
@@ -132,31 +134,28 @@ def test_cli_run_without_figures(repro, tmp_path, capsys):
 
 
 # --------------------------------------------------------------------------- check
-def test_cli_check_exit_code_follows_the_reports(tmp_path, capsys):
-    d = tmp_path / "all"
-    rc = cli.main(["check", "all", *set_args(TINY), "--n-points", "300", "--n-sets", "2", "--out", str(d)])
-    reports = {p.stem: json.loads(p.read_text()) for p in d.glob("check_*.json")}
-    assert sorted(reports) == ["check_evaluator_nominal", "check_evaluator_points", "check_evaluator_random",
-                               "check_tolerance"]
-    assert rc == (0 if all(r["passed"] for r in reports.values()) else 1)
-    assert reports["check_evaluator_points"]["n_points"] == 300 and reports["check_evaluator_random"]["n_sets"] == 2
-    err = capsys.readouterr().err
-    for name, r in reports.items():
-        assert f"check {name[len('check_'):]}: {'PASSED' if r['passed'] else 'FAILED'}" in err
-    tol = reports["check_tolerance"]
-    assert tol["passed"] == (tol["max_rel_change"] < 0.005)
-
-    # far too loose tolerances fail the MODEL.md §4 check: exit status 1
-    loose = cli.main(["check", "tolerance", *set_args(TINY), "--set", "transport.rtol=0.5",
-                      "--set", "transport.atol=50.0", "--out", str(tmp_path / "loose")])
+def test_cli_check_exit_code_follows_the_report(tmp_path, capsys):
+    """``check tolerance`` (MODEL.md §4): exit 0 and PASSED when the metrics move < 0.5 % with 100x tighter
+    tolerances, exit 1 and FAILED when they move more (rtol 0.05: 0.77 % on this tiny run)."""
+    ok = cli.main(["check", "tolerance", *set_args(TINY), "--out", str(tmp_path / "ok")])
+    r = json.loads((tmp_path / "ok" / "check_tolerance.json").read_text())
+    assert ok == 0 and r["passed"] and r["max_rel_change"] < 0.005
+    assert r["rtol"] == 1e-5 and r["factor"] == 100.0 and r["tau_tot_s"]["default"] > 0
+    assert "check tolerance: PASSED" in capsys.readouterr().err
+    loose = cli.main(["check", "tolerance", *set_args(TINY), "--set", "transport.rtol=0.05",
+                      "--set", "transport.atol=5.0", "--out", str(tmp_path / "loose")])
     r = json.loads((tmp_path / "loose" / "check_tolerance.json").read_text())
-    assert not r["passed"] and r["max_rel_change"] >= 0.005 and loose == 1
+    assert loose == 1 and not r["passed"] and r["max_rel_change"] >= 0.005
+    assert r["tau_tot_s"]["tightened"] != r["tau_tot_s"]["default"]
     assert "check tolerance: FAILED" in capsys.readouterr().err
+    assert cli.main(["check", "tolerance", "--set", "transport.rtol=2", "--out", str(tmp_path / "bad")]) == 2
+    assert "transport.rtol" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- ablation
 def _small_presets(monkeypatch):
-    """The ablation's two base presets at ρ 5 / 4 and a 2 s fixed horizon (no CLI option sets switch keys)."""
+    """The ablation's two base presets at ρ 5 / 4, one cycle / a 1 s fixed horizon (no CLI option may set
+    a switch's keys, so the presets themselves are made small)."""
     import squidflow.ablation as A
 
     real = A.load_config
@@ -164,7 +163,7 @@ def _small_presets(monkeypatch):
     def small(preset="paper", *args, **kwargs):
         cfg = real(preset, *args, **kwargs)
         return cfg.with_overrides({"discretisation.rho": 5.0 if preset == "paper" else 4.0,
-                                   "transport.horizon_fixed_s": 2.0, "transport.horizon_cycles": 3.0})
+                                   "transport.horizon_fixed_s": 1.0, "transport.horizon_cycles": 1.0})
 
     monkeypatch.setattr(A, "load_config", small)
 
@@ -172,7 +171,7 @@ def _small_presets(monkeypatch):
 def test_cli_ablation_tiny(tmp_path, capsys, monkeypatch):
     _small_presets(monkeypatch)
     d = tmp_path / "abl"
-    rc = cli.main(["ablation", "--out", str(d), "--evaluator", "direct", "--set", "transport.n_bacteria=3",
+    rc = cli.main(["ablation", "--out", str(d), "--evaluator", "direct", "--set", "transport.n_bacteria=2",
                    "--set", "nominal.Y0=180"])
     assert rc == 0
     stdout = capsys.readouterr().out
@@ -182,7 +181,7 @@ def test_cli_ablation_tiny(tmp_path, capsys, monkeypatch):
     assert sum(1 for line in stdout.splitlines() if "tau_tot" in line and "tau_max" in line) == len(table)
     for name in ("paper.toml", "published-code.toml"):
         cfg = load_config(config_file=d / name)
-        assert cfg["transport.n_bacteria"] == 3 and cfg["flow.evaluator"] == "direct" and cfg["nominal.Y0"] == 180
+        assert cfg["transport.n_bacteria"] == 2 and cfg["flow.evaluator"] == "direct" and cfg["nominal.Y0"] == 180
     meta = json.loads((d / "ablation.json").read_text())
     assert len(meta["rows"]) == len(table) and len(meta["switches"]) == 11
     assert (d / "ablation.png").stat().st_size > 0 and (d / "ablation.pdf").read_bytes()[:5] == b"%PDF-"

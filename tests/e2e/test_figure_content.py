@@ -81,7 +81,7 @@ def test_fig2_slip_profile_start_line_and_zones(flow_fields):
     lines = {ln.get_linestyle(): ln for ln in of_type(ax_a, Line2D) if len(ln.get_xdata()) == len(d["start_x"])}
     np.testing.assert_array_equal(lines["-"].get_xdata(), d["start_x"])
     np.testing.assert_array_equal(lines["--"].get_xdata(), -d["start_x"])
-    assert d["start_y"] == pytest.approx(555.0 - 225.0)
+    assert d["start_y"] == pytest.approx(555.0 - d["Y0"]) and d["Y0"] == 180.0
     np.testing.assert_array_equal(lines["-"].get_ydata(), d["start_y"])
     # A: every Stokeslet drawn once (one scatter per piece)
     drawn = np.concatenate([c.get_offsets() for c in of_type(ax_a, PathCollection)])
@@ -122,7 +122,7 @@ def test_fig3_speed_fields_phases_and_section_profile(flow_fields):
     np.testing.assert_allclose([ln.get_xdata()[0] for ln in marks], d["phase_t"])
     np.testing.assert_allclose([ln.get_ydata()[0] for ln in marks], d["phase_a"])
     # B–F: the speed mesh of each phase, one log colour scale from 1 µm/s to max(U_C, U_B)
-    panels = [ax for ax in fig.axes if of_type(ax, QuadMesh)]
+    panels = [ax for ax in fig.axes if of_type(ax, QuadMesh) and ax.get_title().startswith("a = ")]
     assert len(panels) == len(d["phase_a"])
     for ax, a in zip(panels, d["phase_a"]):
         mesh = of_type(ax, QuadMesh)[0]
@@ -274,7 +274,7 @@ def test_fig6_heatmaps_centred_on_nominal_and_extreme_trajectories(study, repro)
     assert data.nominal["tau_tot_s"][0] == metrics["tau_tot_s"]
     assert data.nominal["tau_max_s"][0] == metrics["tau_max_s"]
     fig = figure6(data)
-    heat = [ax for ax in fig.get_axes() if of_type(ax, QuadMesh) and "bins empty" in ax.get_title()]
+    heat = [ax for ax in fig.get_axes() if "bins empty" in ax.get_title()]
     assert len(heat) == 3
     for ax, (x, y, metric) in zip(heat, FIG6_HEATMAPS):
         _check_heatmap(ax, data, x, y, metric, metrics[metric])
@@ -347,7 +347,7 @@ def test_supplementary_heatmaps_and_s2(study, repro):
     metrics = json.loads((repro[0] / "run" / "metrics.json").read_text())
     for metric in ("tau_tot_s", "tau_max_s"):
         fig = supp_heatmaps(data, metric)
-        heat = [ax for ax in fig.get_axes() if of_type(ax, QuadMesh) and "bins empty" in ax.get_title()]
+        heat = [ax for ax in fig.get_axes() if "bins empty" in ax.get_title()]
         assert len(heat) == 6
         for ax, (x, y) in zip(heat, parameter_pairs(data.names)):
             _check_heatmap(ax, data, x, y, metric, metrics[metric])
@@ -362,7 +362,8 @@ def test_supplementary_heatmaps_and_s2(study, repro):
     assert [ln.get_ydata()[0] for ln in horizontal_lines(ax) if ln.get_linestyle() == "--"] == [0.05]
 
 
-# --------------------------------------------------------------------------- convergence, ablation
+# --------------------------------------------------------------------------- convergence
+# (the ablation bars: tests/test_ablation.py::test_files_figure_and_configs)
 def test_convergence_plot_shows_the_csv(repro):
     from squidflow.figures.convergence import SERIES, convergence_figure
     from squidflow.jobs.convergence import read_table
@@ -382,35 +383,3 @@ def test_convergence_plot_shows_the_csv(repro):
             np.testing.assert_array_equal(lines[label].get_ydata(), dv[ok])
             shown += 1
     assert shown >= 2 and ax.get_yscale() == "log" and ax.get_xscale() == "log"
-
-
-def test_ablation_bars_are_the_relative_changes(tmp_path, monkeypatch):
-    from squidflow import ablation as A
-    from squidflow.figures.ablation import ablation_figure, read_table
-
-    from .test_cli import _small_presets
-
-    _small_presets(monkeypatch)
-    from squidflow import cli
-
-    out = tmp_path / "abl"
-    assert cli.main(["ablation", "--out", str(out), "--evaluator", "direct", "--set", "transport.n_bacteria=3",
-                     "--set", "nominal.Y0=180"]) == 0
-    rows = read_table(out / "ablation.csv")
-    fig = ablation_figure(rows)
-    for ax, variant in zip(fig.axes[:2], (A.PLUS, A.MINUS)):
-        mine = [r for r in rows if r["variant"] == variant]
-        moved = [r for r in mine if r["effect"] == "changes the metrics"]
-        bars = [p for p in of_type(ax, Rectangle) if p is not ax.patch]
-        widths = sorted(b.get_width() for b in bars)
-        want = sorted(100 * r[c] for r in moved for c in ("rel_tot", "rel_max") if math.isfinite(r[c]))
-        np.testing.assert_allclose(widths, want, rtol=1e-12, atol=1e-12)
-        assert [t.get_text() for t in ax.get_yticklabels()] == [r["switch"] for r in mine][::-1]
-        idle = {t.get_text().strip() for t in ax.texts} & {r["effect"] for r in mine if r not in moved}
-        assert idle == {r["effect"] for r in mine if r not in moved}
-        # each changed row's relative change is its metric over the base metric, minus 1
-        base = next(r for r in rows if r["switch"] == A.BASE and r["variant"] == ("paper" if variant == A.PLUS
-                                                                                   else "published-code"))
-        for r in moved:
-            if base["tau_tot_s"] > 0:
-                assert r["rel_tot"] == pytest.approx(r["tau_tot_s"] / base["tau_tot_s"] - 1, rel=1e-9, abs=1e-12)

@@ -114,8 +114,9 @@ def test_squid_dask_localcluster_and_pool_equal_in_process(tiny_squid, squid_ref
     pd.testing.assert_frame_equal(read_results(tmp_path / "pool").drop(columns=TIMING), ref)
 
 
-def test_running_scheduler_started_by_hand(tmp_path):
-    """``dask scheduler`` + ``dask worker`` as a user would start them, then ``--scheduler``."""
+def test_running_scheduler_started_by_hand(tmp_path, tiny_squid, squid_reference):
+    """``dask scheduler`` + ``dask worker`` as a user would start them (separate processes), then
+    ``--scheduler``: the Ishigami function and the squid model give the in-process tables."""
     ref = ishigami_table(tmp_path / "ref", workers=1)
     port = _unused_port()
     address = f"tcp://127.0.0.1:{port}"
@@ -131,6 +132,13 @@ def test_running_scheduler_started_by_hand(tmp_path):
                   scheduler=address, progress=False, log=log.append)
         pd.testing.assert_frame_equal(read_results(tmp_path / "remote").drop(columns=TIMING), ref)
         assert any(f"running 7 chunks on dask scheduler {address}" in m for m in log)
+        # the real model: each worker process builds the flow (disk cache) and runs simulate_batch
+        log.clear()
+        run_sweep(SquidModel(tiny_squid), tmp_path / "remote-squid", n_base=2, seed=7, chunk_size=6,
+                  executor="dask", scheduler=address, progress=False, log=log.append)
+        pd.testing.assert_frame_equal(read_results(tmp_path / "remote-squid").drop(columns=TIMING),
+                                      squid_reference.drop(columns=TIMING))
+        assert any(f"running 4 chunks on dask scheduler {address}" in m for m in log)
     finally:
         for p in reversed(procs):
             p.terminate()

@@ -185,6 +185,21 @@ def test_render_all_figures(sweep, extremes_file, tmp_path):
     assert sorted(p.name for p in paths) == sorted(f"{n}.{e}" for n in EXPECTED for e in ("png", "pdf"))
     for p in paths:
         assert p.parent == out and p.stat().st_size > 10_000, p
+    # Fig 6 E–G: the binned means, on diverging maps centred on the nominal value
+    from matplotlib.collections import QuadMesh
+
+    from squidflow.figures.study import FIG6_HEATMAPS, _heatmap, figure6, load_study
+
+    data = load_study(sweep, cfg=cfg)
+    meshes = [c for ax in figure6(data).get_axes() if ax.get_label() != "<colorbar>" for c in ax.collections
+              if isinstance(c, QuadMesh)]
+    assert len(meshes) == 3
+    for mesh, (x, y, metric) in zip(meshes, FIG6_HEATMAPS):
+        _, _, mean = _heatmap(data, x, y, metric)
+        np.testing.assert_allclose(np.ma.asarray(mesh.get_array()).filled(np.nan).reshape(mean.T.shape), mean.T,
+                                   equal_nan=True)
+        assert mesh.norm.vcenter == data.nominal[metric][0]
+        assert mesh.norm.vmin <= np.nanmin(mean) and mesh.norm.vmax >= np.nanmax(mean)
 
 
 def test_figure6_without_extremes_says_not_computed(sweep):
