@@ -145,3 +145,61 @@ def test_continuous_batch_equals_exact_crossings(base, small_flow, integration):
     # the sampled estimate of the same paths is within a sample interval or so of the exact one
     samp = np.array([expected_sampled(cfg, small_flow, p, False) for p in PARAMS])
     assert np.all(np.abs(samp - want) <= 2 * cfg["metrics.sample_interval"])
+
+
+@pytest.mark.parametrize("integration", ["independent", "coupled"])
+def test_batch_step_counts_and_timing(base, small_flow, integration):
+    """n_steps: the steps of every bacterium (independent) or of the one coupled system, as simulate
+    counts them; seconds: the call's own wall time."""
+    import time
+
+    from squidflow.transport import simulate
+
+    cfg = base.with_overrides({"transport.integration": integration})
+    t0 = time.perf_counter()
+    res = simulate_batch(cfg, PARAMS[:3], flow=small_flow, evaluator=EVALUATOR)
+    elapsed = time.perf_counter() - t0
+    assert 0 < res.seconds <= elapsed
+    for k in range(3):
+        one = simulate(cfg, flow=small_flow, evaluator=EVALUATOR, params=dict(zip(("U_B", "omega", "U_C", "Y0"),
+                                                                                   PARAMS[k])))
+        want = one.n_steps.sum() if integration == "independent" else one.n_steps[0]
+        assert res.n_steps[k] == want
+        if integration == "coupled":
+            assert np.all(one.n_steps == one.n_steps[0])
+        assert res.tau_tot_s[k] == pytest.approx(one.tau_tot_s, rel=1e-12, abs=1e-12)
+        assert res.tau_max_s[k] == pytest.approx(one.tau_max_s, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("integration", ["independent", "coupled"])
+def test_failed_set_names_its_first_failed_bacterium(base, small_flow, integration):
+    cfg = base.with_overrides({"transport.integration": integration, "transport.max_steps": 2})
+    res = simulate_batch(cfg, PARAMS[:2], flow=small_flow, evaluator=EVALUATOR)
+    assert list(res.status) == [1, 1] and np.isnan(res.tau_tot_s).all() and np.isnan(res.tau_max_s).all()
+    for m in res.message:
+        assert m.startswith("bacterium 0 (start x = -450.000 µm): step budget exhausted at t = ")
+
+
+@pytest.mark.parametrize("row, col, name, value, allowed", [
+    (1, 2, "U_C", -5.0, ">= 0"), (2, 0, "U_B", -1.0, ">= 0"), (1, 1, "omega", -0.5, "> 0"),
+])
+def test_bad_row_is_named_with_its_value(row, col, name, value, allowed):
+    from squidflow.transport.batch import validate_batch_params
+
+    P = np.array(PARAMS[:3])
+    P[row, col] = value
+    with pytest.raises(ValueError, match=rf"params: row {row} has {name} = {value!r}; allowed: {allowed}$"):
+        validate_batch_params(P)
+    P = np.array(PARAMS[:3])
+    P[row, 3] = np.inf
+    with pytest.raises(ValueError, match=rf"params: row {row} is not finite"):
+        validate_batch_params(P)
+    with pytest.raises(ValueError, match=r"expected shape \(n, 4\)"):
+        validate_batch_params(P[:, :3])
+    with pytest.raises(ValueError, match=r"expected shape \(n, 4\)"):
+        validate_batch_params(P.ravel())
+    out = validate_batch_params(PARAMS.tolist())
+    assert out.dtype == np.float64 and out.flags.c_contiguous
+    np.testing.assert_array_equal(out, PARAMS)
+    # zero strengths are allowed
+    validate_batch_params(np.array([[0.0, 1.0, 0.0, 200.0]]))
