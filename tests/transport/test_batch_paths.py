@@ -51,6 +51,31 @@ def base(small_paper):
         "transport.atol": 1e-8, "metrics.sample_interval": 0.05})
 
 
+@pytest.mark.parametrize("row, col, name, value, allowed", [
+    (1, 2, "U_C", -5.0, ">= 0"), (2, 0, "U_B", -1.0, ">= 0"), (1, 1, "omega", -0.5, "> 0"),
+])
+def test_bad_row_is_named_with_its_value(row, col, name, value, allowed):
+    from squidflow.transport.batch import validate_batch_params
+
+    P = np.array(PARAMS[:3])
+    P[row, col] = value
+    with pytest.raises(ValueError, match=rf"params: row {row} has {name} = {value!r}; allowed: {allowed}$"):
+        validate_batch_params(P)
+    P = np.array(PARAMS[:3])
+    P[row, 3] = np.inf
+    with pytest.raises(ValueError, match=rf"params: row {row} is not finite"):
+        validate_batch_params(P)
+    with pytest.raises(ValueError, match=r"expected shape \(n, 4\)"):
+        validate_batch_params(P[:, :3])
+    with pytest.raises(ValueError, match=r"expected shape \(n, 4\)"):
+        validate_batch_params(P.ravel())
+    out = validate_batch_params(PARAMS.tolist())
+    assert out.dtype == np.float64 and out.flags.c_contiguous
+    np.testing.assert_array_equal(out, PARAMS)
+    # zero strengths are allowed
+    validate_batch_params(np.array([[0.0, 1.0, 0.0, 200.0]]))
+
+
 def exact_path(cfg, p, t):
     """(n, len(t), 2) positions of the hand-made flow at times t."""
     U_B, omega, U_C, Y0 = p
@@ -178,28 +203,3 @@ def test_failed_set_names_its_first_failed_bacterium(base, small_flow, integrati
     assert list(res.status) == [1, 1] and np.isnan(res.tau_tot_s).all() and np.isnan(res.tau_max_s).all()
     for m in res.message:
         assert m.startswith("bacterium 0 (start x = -450.000 µm): step budget exhausted at t = ")
-
-
-@pytest.mark.parametrize("row, col, name, value, allowed", [
-    (1, 2, "U_C", -5.0, ">= 0"), (2, 0, "U_B", -1.0, ">= 0"), (1, 1, "omega", -0.5, "> 0"),
-])
-def test_bad_row_is_named_with_its_value(row, col, name, value, allowed):
-    from squidflow.transport.batch import validate_batch_params
-
-    P = np.array(PARAMS[:3])
-    P[row, col] = value
-    with pytest.raises(ValueError, match=rf"params: row {row} has {name} = {value!r}; allowed: {allowed}$"):
-        validate_batch_params(P)
-    P = np.array(PARAMS[:3])
-    P[row, 3] = np.inf
-    with pytest.raises(ValueError, match=rf"params: row {row} is not finite"):
-        validate_batch_params(P)
-    with pytest.raises(ValueError, match=r"expected shape \(n, 4\)"):
-        validate_batch_params(P[:, :3])
-    with pytest.raises(ValueError, match=r"expected shape \(n, 4\)"):
-        validate_batch_params(P.ravel())
-    out = validate_batch_params(PARAMS.tolist())
-    assert out.dtype == np.float64 and out.flags.c_contiguous
-    np.testing.assert_array_equal(out, PARAMS)
-    # zero strengths are allowed
-    validate_batch_params(np.array([[0.0, 1.0, 0.0, 200.0]]))
