@@ -3,15 +3,9 @@ check, ablation, and the sweep's Ctrl-C exit.  Tiny settings throughout (see con
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import re
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +16,8 @@ from squidflow import cli
 from squidflow.config import load_config
 
 from .conftest import TINY, set_args
+
+pytestmark = pytest.mark.slow
 
 
 # --------------------------------------------------------------------------- reproduce

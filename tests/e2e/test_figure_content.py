@@ -13,7 +13,6 @@ import json
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 from matplotlib.collections import LineCollection, PathCollection, QuadMesh
 from matplotlib.colors import LogNorm, TwoSlopeNorm
@@ -22,7 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.text import Annotation
 
-from squidflow.cavity import boundary, breathing
+from squidflow.cavity import breathing
 from squidflow.config import load_config
 
 pytestmark = pytest.mark.slow

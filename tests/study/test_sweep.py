@@ -327,6 +327,7 @@ def test_sets_that_raise_fail_alone(tmp_path, tiny_squid):
     assert np.isfinite(table.loc[~bad, ["tau_tot_s", "tau_max_s"]].to_numpy()).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", ["2"])  # a process pool, the default; "1" (in-process) behaves the same
 def test_ctrl_c_exits_cleanly_keeping_finished_chunks(tmp_path, workers):
     """SIGINT (Ctrl-C, sent to the whole process group as a terminal does) mid-sweep: exit status 130,
