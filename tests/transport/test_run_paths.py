@@ -78,3 +78,46 @@ def test_raster_timing_and_progress(cfg, small_flow, method):
     np.testing.assert_array_equal(r.raster, want)
     assert r.raster is r.raster  # built once
     assert r.method == method and r.zone_radius == small_flow.geometry.radius + 67.5
+
+
+def test_two_stays_steady_flow_default_flow_and_metrics_dict(cfg, small_flow):
+    """A straight pass at y = 675 through both upper zones (60 µm from their centres: no contact):
+    two stays per bacterium, with entry/exit times by hand; steady=True freezes a(t) = 1; without
+    ``flow`` the flow is built (from the cache) and gives the same result."""
+    c = cfg.with_overrides({"transport.n_bacteria": 3, "transport.x_start_max": -350.0, "transport.rtol": 1e-10,
+                            "transport.atol": 1e-8})
+    params = {"U_B": 0.0, "U_C": 300.0, "omega": 0.5, "Y0": 555.0 - 675.0}  # T = 2 cycles = 4 s
+    r = simulate(c, flow=small_flow, evaluator=DRIFT, params=params)
+    assert r.horizon_s == pytest.approx(4.0)
+    centres = small_flow.geometry.centres
+    upper = centres[centres[:, 1] > 600]
+    half = np.sqrt(112.5**2 - (675.0 - upper[0, 1]) ** 2)
+    xs = np.sort(np.r_[upper[:, 0] - half, upper[:, 0] + half])  # enter left, exit left, enter right, exit right
+    for b, x0 in enumerate(r.starts[:, 0]):
+        t = (xs - x0) / 300.0
+        assert t[-1] < 4.0
+        np.testing.assert_allclose(r.events[b], t, atol=1e-9)
+        assert r.total_s[b] == pytest.approx((t[1] - t[0]) + (t[3] - t[2]), abs=1e-9)
+        assert r.longest_s[b] == pytest.approx(t[1] - t[0], abs=1e-9)
+        assert r.total_s[b] > r.longest_s[b]
+    d = r.metrics_dict()
+    assert d["per_bacterium"]["x0_um"] == r.starts[:, 0].tolist() == [-450.0, -400.0, -350.0]
+    assert d["per_bacterium"]["total_s"] == r.total_s.tolist() and d["method"] == "continuous"
+    # the breathing term alone moves y: frozen at a = 1 it is U_B t, breathing it is U_B (t/2 + sin(wt)/(2w))
+    drift = {"U_B": 80.0, "U_C": 0.0, "omega": 0.5, "Y0": 200.0}
+    s = simulate(c, flow=small_flow, evaluator=DRIFT, params=drift, steady=True, cycles=1.0)
+    np.testing.assert_allclose(s.positions[:, :, 1] - s.starts[:, 1:], np.broadcast_to(80.0 * s.times, (3, len(s.times))),
+                               atol=1e-6)
+    w = 2 * np.pi * 0.5
+    br = simulate(c, flow=small_flow, evaluator=DRIFT, params=drift, cycles=1.0)
+    np.testing.assert_allclose(br.positions[:, :, 1] - br.starts[:, 1:],
+                               np.broadcast_to(80.0 * (br.times / 2 + np.sin(w * br.times) / (2 * w)), (3, len(br.times))),
+                               atol=1e-6)
+    assert s.horizon_s == br.horizon_s == pytest.approx(2.0)
+    own = simulate(c, evaluator=DRIFT, params=params)
+    np.testing.assert_array_equal(own.positions, r.positions)
+
+
+def test_slow_breathing_is_allowed(cfg):
+    assert validate_params(cfg, {"omega": 0.5})["omega"] == 0.5
+    assert validate_params(cfg, {"omega": 1e-3})["omega"] == 1e-3
