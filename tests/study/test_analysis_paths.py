@@ -131,6 +131,7 @@ def test_refusal_quotes_the_most_common_messages_first():
     t.loc[[3, 4, 5, 6], "message"] = "crash"
     text = str(pytest.raises(ValueError, apply_policy, row_status(t, s, ["a", "b"], ["y"]), 2, "refuse").value)
     assert "messages: 4× 'crash'; 3× 'boom'; 1× 'bang')" in text
+    assert "8 failed rows (status != 0 or a non-finite output; first sample indices: [1, 2, 3, 4, 5];" in text
 
 
 def test_subset_masks_boundaries_inclusive():
@@ -142,3 +143,13 @@ def test_subset_masks_boundaries_inclusive():
     for bad in (0.0, 1.5):
         with pytest.raises(ValueError, match="subset fraction"):
             subset_masks(p, {"U_B": (50.0, 200.0), "omega": (0.5, 5.5)}, bad)
+
+
+def test_refusal_quotes_at_most_three_messages():
+    s = np.c_[np.linspace(0, 1, 12), np.linspace(2, 5, 12)]
+    t = _table(s)
+    for rows, msg in (([0, 1, 2, 3], "w"), ([4, 5, 6], "x"), ([7, 8], "y"), ([9], "z")):
+        t.loc[rows, "status"] = 1
+        t.loc[rows, "message"] = msg
+    text = str(pytest.raises(ValueError, apply_policy, row_status(t, s, ["a", "b"], ["y"]), 2, "refuse").value)
+    assert "messages: 4× 'w'; 3× 'x'; 2× 'y')" in text and "'z'" not in text
