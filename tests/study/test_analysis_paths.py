@@ -153,3 +153,90 @@ def test_refusal_quotes_at_most_three_messages():
         t.loc[rows, "message"] = msg
     text = str(pytest.raises(ValueError, apply_policy, row_status(t, s, ["a", "b"], ["y"]), 2, "refuse").value)
     assert "messages: 4× 'w'; 3× 'x'; 2× 'y')" in text and "'z'" not in text
+
+
+# --------------------------------------------------------------------------- policies, subsets, folders
+def _rows(n_groups, bad_rows, d=2):
+    from squidflow.study.analysis import RowStatus
+
+    n = n_groups * (2 * d + 2)
+    Y = np.arange(n, dtype=float)[:, None]
+    failed = np.zeros(n, bool)
+    failed[list(bad_rows)] = True
+    return RowStatus(Y=Y, missing=np.zeros(n, bool), failed=failed, messages={int(i): "x" for i in bad_rows})
+
+
+def test_drop_groups_keeps_the_other_groups_in_order():
+    Y, n_used, meta = apply_policy(_rows(3, [7]), 2, "drop-groups")  # group 1 of 3 has a failed row
+    assert n_used == 2 and meta["dropped_groups"] == 1 and meta["affected_groups"] == 1
+    np.testing.assert_array_equal(Y[:, 0], np.r_[np.arange(6.0), np.arange(12.0, 18.0)])
+    with pytest.raises(ValueError, match="leaving 1; at least 2 are needed"):
+        apply_policy(_rows(3, [0, 13]), 2, "drop-groups")
+    Y, n_used, meta = apply_policy(_rows(2, [3]), 2, "impute-mean")
+    assert n_used == 2 and Y[3, 0] == pytest.approx(np.mean(np.delete(np.arange(12.0), 3)))
+
+
+def test_subset_statistics_density_rules():
+    from squidflow.study.analysis import subset_statistics
+
+    p = {"U_B": np.array([60.0, 70.0, 190.0, 195.0, 80.0]), "omega": np.array([5.0, 5.2, 1.0, 1.2, 5.4])}
+    b = {"U_B": (50.0, 200.0), "omega": (0.5, 5.5)}
+    # small spread (< 1 s): still a density; a constant subset (deep: 2 equal values): none, and no error
+    out = subset_statistics(p, {"m": np.array([0.1, 0.12, 0.3, 0.3, 0.15])}, b, 1 / 3, grid_points=7)
+    m = out["m"]
+    np.testing.assert_allclose(m["grid"], np.linspace(0.1, 0.3, 7))
+    assert m["deep"]["count"] == 2 and m["deep"]["density"] is None and m["deep"]["std"] == 0.0
+    assert m["shallow"]["count"] == 3 and len(m["shallow"]["density"]) == 7
+    assert m["baseline"]["std"] == pytest.approx(np.std([0.1, 0.12, 0.3, 0.3, 0.15], ddof=1))
+    for bad in (np.array([0.1, np.nan, 0.3, 0.3, 0.2]), np.array([0.1, 0.2]), np.array([0.1, np.inf, 1, 2, 3])):
+        with pytest.raises(ValueError, match="need finite values, one per row"):
+            subset_statistics(p, {"m": bad}, b, 1 / 3)
+    empty = subset_statistics({"U_B": np.zeros(0), "omega": np.zeros(0)}, {"m": np.zeros(0)}, b, 1 / 3)
+    assert empty["m"]["grid"] == [] and empty["m"]["baseline"]["count"] == 0
+
+
+@pytest.fixture
+def folder(tmp_path):
+    from .test_analysis import write_sweep
+
+    problem = {"num_vars": 2, "names": ["U_B", "omega"], "bounds": [[50.0, 200.0], [0.5, 5.5]]}
+    d = tmp_path / "sw"
+    write_sweep(d, "squid", problem, 4, 3, {"tau_tot_s": lambda X: X[:, 0] * 1e-3 + X[:, 1] ** 2 * 1e-2,
+                                            "tau_max_s": lambda X: np.full(len(X), 0.5)})
+    return d
+
+
+def test_folder_checks_and_constant_metrics(folder):
+    import json
+
+    from squidflow.study.analysis import analyze_job, load_sweep, summary_text
+
+    sw = load_sweep(folder)
+    assert sw.n_base == 4 and sw.samples.shape == (24, 2)
+    man = json.loads((folder / "manifest.json").read_text())
+    for key, value, match in (("n_base", True, "n_base must be a positive integer"),
+                              ("n_base", "4", "n_base must be a positive integer"),
+                              ("n_base", 0, "n_base must be a positive integer"),
+                              ("n_sets", 25, r"n_sets = 25 but n_base \(2D \+ 2\) = 24")):
+        (folder / "manifest.json").write_text(json.dumps(dict(man, **{key: value})))
+        with pytest.raises(ValueError, match=match):
+            load_sweep(folder)
+    (folder / "manifest.json").write_text(json.dumps({k: v for k, v in man.items() if k != "n_sets"}))
+    assert load_sweep(folder).n_base == 4  # n_sets is optional
+    (folder / "manifest.json").write_text(json.dumps(man))
+    # BA rows that do not match A and B (the AB rows still do): refused
+    X = np.load(folder / "samples.npy")
+    bad = X.copy()
+    bad[3, 0] += 1.0  # group 0: rows A, AB1, AB2, BA1, BA2, B; row 3 is BA1
+    np.save(folder / "samples.npy", bad)
+    with pytest.raises(ValueError, match="rows AB/BA of parameter 0 do not match A and B"):
+        load_sweep(folder)
+    np.save(folder / "samples.npy", X)
+    summary = analyze_job(folder)
+    meta = json.loads((folder / "sobol.json").read_text())["meta"]
+    assert meta["constant_metrics"] == ["tau_max_s"]
+    subsets = json.loads((folder / "subsets.json").read_text())
+    assert subsets["meta"]["std_ddof"] == 1
+    assert summary["indices"]["tau_max_s"]["S1"] == [None, None]
+    text = summary_text(summary)
+    assert "undefined" in text and "N = 4 of 4 base samples" in text
