@@ -240,3 +240,13 @@ def test_folder_checks_and_constant_metrics(folder):
     assert summary["indices"]["tau_max_s"]["S1"] == [None, None]
     text = summary_text(summary)
     assert "undefined" in text and "N = 4 of 4 base samples" in text
+
+
+def test_one_base_sample_is_a_valid_folder(tmp_path):
+    from squidflow.study.analysis import load_sweep
+
+    from .test_analysis import write_sweep
+
+    problem = {"num_vars": 2, "names": ["U_B", "omega"], "bounds": [[50.0, 200.0], [0.5, 5.5]]}
+    write_sweep(tmp_path / "one", "squid", problem, 1, 3, {"tau_tot_s": lambda X: X[:, 0], "tau_max_s": lambda X: X[:, 1]})
+    assert load_sweep(tmp_path / "one").n_base == 1
