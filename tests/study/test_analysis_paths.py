@@ -250,3 +250,18 @@ def test_one_base_sample_is_a_valid_folder(tmp_path):
     problem = {"num_vars": 2, "names": ["U_B", "omega"], "bounds": [[50.0, 200.0], [0.5, 5.5]]}
     write_sweep(tmp_path / "one", "squid", problem, 1, 3, {"tau_tot_s": lambda X: X[:, 0], "tau_max_s": lambda X: X[:, 1]})
     assert load_sweep(tmp_path / "one").n_base == 1
+
+
+def test_summary_text_formats_values_without_intervals():
+    from squidflow.study.analysis import summary_text
+
+    meta = {"model": "squid", "n_base_used": 4, "n_base": 4, "n_rows": 24, "policy": "refuse", "resamples": 10,
+            "confidence": 0.95, "affected_groups": 0, "names": ["a", "b"],
+            "crosscheck": {"y": {"skipped": "constant output"}}}
+    summary = {"meta": meta, "sobol": "s.json", "subsets": None,
+               "indices": {"y": {"S1": [0.5, None], "S1_conf": [None, None], "ST": [0.25, 0.125],
+                                 "ST_conf": [0.01, None]}}}
+    lines = summary_text(summary).splitlines()
+    assert lines[2] == "         a  S1  0.500±  -    ST  0.250±0.010"
+    assert lines[3] == "         b  S1   undefined   ST  0.125±  -  "
+    assert lines[-1] == "analyze: wrote s.json"
