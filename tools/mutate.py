@@ -63,9 +63,9 @@ SRC = ROOT / "src" / "squidflow"
 TARGETS: dict[str, tuple[str, list[str], bool]] = {
     "metrics": ("metrics.py", ["tests/transport/test_metrics.py", "tests/transport/test_batch_paths.py",
                                "tests/transport/test_simulate.py"], True),
-    "batch": ("transport/batch.py", ["tests/transport/test_batch_paths.py", "tests/transport/test_batch.py"], True),
-    "run": ("transport/run.py", ["tests/transport/test_simulate.py", "tests/transport/test_batch_paths.py",
-                                 "tests/transport/test_batch.py", "tests/transport/test_run_paths.py"], True),
+    "batch": ("transport/batch.py", ["tests/transport/test_batch_paths.py"], True),
+    "run": ("transport/run.py", ["tests/transport/test_run_paths.py", "tests/transport/test_simulate.py",
+                                 "tests/transport/test_batch_paths.py"], True),
     "analysis": ("study/analysis.py", ["tests/study/test_analysis.py", "tests/study/test_analysis_paths.py"], True),
     # the flow cache is keyed by the config, not by boundary.py: a shared cache would hide its mutants
     "boundary": ("cavity/boundary.py", ["tests/cavity/test_boundary.py", "tests/cavity/test_geometry.py",
