@@ -299,7 +299,7 @@ def _sweep_folder_command(args) -> int:
                     print(path)
             for path in render_method_figures(args.directory):
                 print(path)
-    except ValueError as exc:  # ConfigError is a ValueError
+    except (ValueError, FileNotFoundError) as exc:  # ConfigError is a ValueError
         print(f"squidflow {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0
