@@ -101,6 +101,63 @@ def test_explorer_check_and_frame(explorer, cfg):
     assert all(len(xs) <= 161 and xs[-1] == res.positions[b, k, 0] for b, xs in enumerate(fr.trails["xs"]))
 
 
+# --------------------------------------------------------------------------- motile (issue 10 in the app)
+MOTILE_OVERRIDES = {**OVERRIDES, **({} if FULL else {"motility.realisations": 2})}
+
+
+@pytest.fixture(scope="module")
+def motile_explorer(explorer):
+    """The `motile` preset on the same (ρ = 10) flow and evaluator: only [motility] differs from `paper`."""
+    mcfg = load_config("motile", overrides=MOTILE_OVERRIDES)
+    assert mcfg.geometry_hash() == explorer.cfg.geometry_hash()
+    return Explorer(mcfg, flow=explorer.flow, evaluator=explorer.evaluator)
+
+
+def motile_reference(mcfg, explorer, p):
+    """squidflow.simulate for the shown parameters, built here from the config keys (not via the app)."""
+    over = {"motility.swim_speed": p["swim_speed"], "motility.rotational_diffusion": p["rotational_diffusion"],
+            "motility.strategy": p["strategy"], "motility.realisations": p["realisations"]}
+    return simulate(mcfg.with_overrides(over), flow=explorer.flow, evaluator=explorer.evaluator,
+                    params={k: p[k] for k in ("U_B", "omega", "U_C", "Y0")})
+
+
+def test_motile_explorer_controls_and_checks(motile_explorer, explorer):
+    mex, mcfg = motile_explorer, motile_explorer.cfg
+    assert not explorer.motile and explorer.names == ("U_B", "omega", "U_C", "Y0")
+    assert mex.names == ("U_B", "omega", "U_C", "Y0", "swim_speed", "rotational_diffusion", "strategy",
+                         "realisations")
+    assert mex.ranges["swim_speed"] == (0.0, 100.0) and mex.ranges["rotational_diffusion"] == (0.0, 0.5)
+    assert mex.ranges["realisations"] == (1, 16)
+    assert mex.defaults["strategy"] == mcfg["motility.strategy"]
+    assert mex.defaults["realisations"] == mcfg["motility.realisations"]
+    # a bounded study-table entry gives the slider range; a config value outside a range widens it
+    from squidflow.explore import motility_ranges
+
+    c2 = mcfg.with_overrides({"study.parameters": [{"key": "motility.swim_speed", "dist": "unif",
+                                                    "params": [20.0, 60.0]}], "motility.rotational_diffusion": 0.9})
+    r2 = motility_ranges(c2)
+    assert r2["swim_speed"] == (20.0, 60.0) and r2["rotational_diffusion"] == (0.0, 0.9)
+    p, errs = mex.check({"swim_speed": "nan", "rotational_diffusion": 7, "strategy": "teleport",
+                         "realisations": "2.5", "omega": "2"})
+    assert p == {**mex.defaults, "omega": 2.0}
+    assert errs == ["swim_speed: got 'nan', not a finite number; allowed: a number in [0, 100] µm/s",
+                    "rotational_diffusion: got 7, outside the study range; allowed: a number in [0, 0.5] rad²/s",
+                    "strategy: got 'teleport'; allowed: one of abp, run-tumble, run-reverse, run-reverse-flick",
+                    "realisations: got 2.5, not an integer; allowed: an integer in [1, 16]"]
+    p, errs = mex.check({"strategy": b"abp", "realisations": "3", "swim_speed": "20"})
+    assert not errs and p["strategy"] == "abp" and p["realisations"] == 3 and p["swim_speed"] == 20.0
+    # the passive explorer does not take the motility keys
+    assert "unknown parameter 'swim_speed'" in explorer.check({"swim_speed": "20"})[1][0]
+    p = {**mex.defaults, "realisations": 2, "swim_speed": 30.0}
+    res, ref = mex.run(p), motile_reference(mcfg, explorer, p)
+    assert res.realisations == 2 and (res.tau_tot_s, res.tau_max_s, res.tau_tot_se_s) == (
+        ref.tau_tot_s, ref.tau_max_s, ref.tau_tot_se_s)
+    fr = mex.frame(res, len(res.times) - 1)
+    assert np.array_equal(fr.bacteria["x"], res.ensemble_positions[0, :, -1, 0])  # realisation 0 is drawn
+    gone = np.isfinite(res.exit_time[0])
+    assert np.array_equal(fr.bacteria["in_zone"] == "exited", gone)
+
+
 def test_results_folder_refuses_paths_outside(tmp_path):
     root = tmp_path / "res"
     (root / "sub").mkdir(parents=True)
@@ -130,6 +187,8 @@ def test_cli_and_bind_checks(tmp_path, capsys):
     assert "--port: got 70000; allowed: 0 to 65535" in capsys.readouterr().err
     assert main(["explore", "--set", "nominal.U_B=-1"]) == 2
     assert "nominal.U_B" in capsys.readouterr().err
+    assert main(["explore", "--preset", "motile", "--set", "motility.strategy=teleport"]) == 2
+    assert "motility.strategy" in capsys.readouterr().err
     assert bind_warning("127.0.0.1", 8050) is None and bind_warning("localhost", 1) is None
     assert "bound to 0.0.0.0, not loopback" in bind_warning("0.0.0.0", 8050)
     tables, problem = _study_inputs(ResultsFolder(tmp_path))
@@ -465,3 +524,89 @@ def test_html_report_opens_offline_with_every_image(tmp_path, browser):
     text = browser.find_element("tag name", "body").text
     assert "Nominal τ_tot = 0.5000 s" in text and "0.500 ± 0.020" in text and "n/a" in text
     assert len(browser.find_elements("css selector", "table.sobol")) == 2
+
+
+# --------------------------------------------------------------------------- motile live view
+@pytest.fixture(scope="module")
+def motile_server(motile_explorer, browser):
+    """The app of the motile explorer, served from a thread of this process (same flow: no second start-up)."""
+    import asyncio
+
+    from tornado.ioloop import IOLoop
+
+    from squidflow.explore.app import make_server
+
+    box, ready = {}, threading.Event()
+
+    def run():
+        asyncio.set_event_loop(asyncio.new_event_loop())
+        loop = IOLoop.current()
+        try:
+            srv = make_server(motile_explorer, port=0, io_loop=loop)
+            srv.start()
+            box.update(loop=loop, server=srv)
+        finally:
+            ready.set()
+        loop.start()
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    assert ready.wait(60) and "server" in box, "the motile app did not start"
+    yield {"url": f"http://127.0.0.1:{box['server'].port}", "thread": th}
+
+    def stop():
+        box["server"].stop()
+        box["loop"].stop()
+
+    box["loop"].add_callback(stop)
+    th.join(10)
+
+
+def shown_ensemble(drv) -> dict:
+    m = shown_metrics(drv)
+    if not m:
+        return {}
+    for k, sel in (("tau_tot_se_s", "#sf-tau-tot-se"), ("tau_max_se_s", "#sf-tau-max-se"), ("exited", "#sf-exited")):
+        m[k] = float(deep(drv, sel).get_attribute("data-value"))
+    return m
+
+
+def test_motile_view_slider_shows_ensemble(motile_server, browser, motile_explorer, explorer, tmp_path):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    mex = motile_explorer
+    before = open_live(browser, motile_server["url"] + "/")
+    assert before["params"] == mex.defaults and "realisation 0" in before["text"]
+    for name in ("swim_speed", "rotational_diffusion", "realisations"):
+        assert deep(browser, f".sf-slider-{name}") is not None
+    browser.execute_script(HOOKS, "swim_speed")
+    host = deep(browser, ".sf-slider-swim_speed")
+    handle = browser.execute_script("return arguments[0].shadowRoot.querySelector('.noUi-handle')", host)
+    ActionChains(browser).click_and_hold(handle).move_by_offset(-40, 0).release().perform()
+    value = browser.execute_script("return Bokeh.documents[0].get_model_by_name('swim_speed').value")
+    assert value != before["params"]["swim_speed"]
+    m = wait_for(lambda: (x := shown_ensemble(browser)) and x["params"]["swim_speed"] == value and x, 30)
+    latency = wait_for(lambda: browser.execute_script(LATENCY, "swim_speed", value), 10) / 1e3
+    ref = motile_reference(mex.cfg, explorer, m["params"])
+    assert (m["tau_tot_s"], m["tau_max_s"], m["exited"]) == (ref.tau_tot_s, ref.tau_max_s, ref.exited_fraction)
+    assert np.allclose([m["tau_tot_se_s"], m["tau_max_se_s"]], [ref.tau_tot_se_s, ref.tau_max_se_s], equal_nan=True)
+    assert ref.realisations == mex.defaults["realisations"]
+    # crafted websocket patches of the new controls: a one-line message each, the last good run stays
+    setv = "Bokeh.documents[0].get_model_by_name(arguments[0]).value = arguments[1];"
+    browser.execute_script(setv.replace("arguments[1]", "NaN"), "rotational_diffusion")
+    assert "rotational_diffusion: got nan, not a finite number" in wait_for(lambda: error_text(browser), 10)
+    browser.execute_script(setv, "realisations", 1000)
+    assert "realisations: got 1000, outside the study range" in wait_for(
+        lambda: "realisations" in (e := error_text(browser)) and e, 10)
+    browser.execute_script(setv, "strategy", "<b>teleport</b>")
+    assert "strategy: got '<b>teleport</b>'; allowed: one of abp" in wait_for(
+        lambda: "strategy" in (e := error_text(browser)) and e, 10)
+    assert shown_metrics(browser)["params"] == m["params"]
+    browser.execute_script(setv, "strategy", "abp")
+    good = wait_for(lambda: (x := shown_metrics(browser)) and x["params"]["strategy"] == "abp" and x, 30)
+    assert good["params"]["swim_speed"] == value and error_text(browser) == ""
+    assert motile_server["thread"].is_alive()
+    (tmp_path / "latency.json").write_text(json.dumps({"motile_latency_s": latency}))
+    print(f"\nexplore motile latency, slider change to painted ensemble (s): {latency:.3f}; "
+          f"{m['params']['realisations']} realisations, run {m['text'].split('run')[1].split('ms')[0].strip()} ms")
+    assert latency < 10.0  # a hang guard; the measured figures are in docs/explore.md

@@ -9,7 +9,7 @@
 See docs/explore.md.
 """
 
-from .live import Explorer, InputError, check_value
+from .live import Explorer, InputError, check_choice, check_value, motility_ranges
 from .study import ResultsFolder
 
-__all__ = ["Explorer", "InputError", "ResultsFolder", "check_value"]
+__all__ = ["Explorer", "InputError", "ResultsFolder", "check_choice", "check_value", "motility_ranges"]

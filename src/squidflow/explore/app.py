@@ -2,7 +2,8 @@
 
 Routes
 ------
-``/``               the live view (query ``?U_B=…&omega=…&U_C=…&Y0=…`` sets the start values)
+``/``               the live view (query ``?U_B=…&omega=…&U_C=…&Y0=…`` sets the start values; a motile
+                    config also takes ``swim_speed``, ``rotational_diffusion``, ``strategy``, ``realisations``)
 ``/study``          the study view of ``--results DIR`` (when given)
 ``/results/<path>`` a file inside ``DIR`` (figures linked from the study view); nothing outside
 
@@ -35,7 +36,7 @@ FRAME_MS = 100  # play: one frame every this many ms
 FRAME_STEP = 2  # play: output intervals advanced per frame
 ZONE_FILL, ZONE_EDGE = "#ffd92f", "#b8860b"  # as in Figs 4-5
 WALL_COLOUR = "#d62728"
-IN_ZONE, OUTSIDE = "#ffd92f", "#4fc3f7"
+IN_ZONE, OUTSIDE, EXITED = "#ffd92f", "#4fc3f7", "#9e9e9e"
 CSS = """<style>.sf-err{color:#b00020;font-weight:bold}.sf-ok{color:#2e7d32}
 .sf-metrics td{padding:1px 6px}.sf-nav a{margin-right:1em}</style>"""
 
@@ -67,8 +68,8 @@ def _query(doc) -> dict:
 def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     """Build the live view into the Bokeh document ``doc``."""
     from bokeh.layouts import column, row
-    from bokeh.models import (ColorBar, ColumnDataSource, Div, HoverTool, LogColorMapper, Range1d, Slider, Span,
-                              Toggle)
+    from bokeh.models import (ColorBar, ColumnDataSource, Div, HoverTool, LogColorMapper, Range1d, Select, Slider,
+                              Span, Toggle)
     from bokeh.palettes import Magma256
     from bokeh.plotting import figure
     from bokeh.transform import dodge
@@ -79,11 +80,17 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     state = {"params": params, "result": None, "pending": False, "resetting": False, "play": None, "runs": 0}
 
     sliders = {}
-    for p in PARAMETERS:
+    for p in ex.names:  # the four parameters; a motile config adds the motility controls
+        if p == "strategy":
+            sliders[p] = Select(title="turning strategy (motility.strategy)", value=params[p],
+                                options=list(ex.strategies), name=p, width=300, css_classes=[f"sf-select-{p}"])
+            continue
         lo, hi = ex.ranges[p]
-        sliders[p] = Slider(start=lo, end=hi, value=params[p], step=_step(lo, hi), name=p, width=300,
-                            title=f"{ex_label(p)} ({ex.unit(p)})", format="0[.]00",
-                            css_classes=[f"sf-slider-{p}"])
+        whole = p == "realisations"
+        title = ("realisations (motility.realisations)" if whole else f"{ex_label(p)} ({ex.unit(p)})"
+                 if p in PARAMETERS else f"{ex_label(p)} ({ex.unit(p)}, motility.{p})")
+        sliders[p] = Slider(start=lo, end=hi, value=params[p], step=1 if whole else _step(lo, hi), name=p, width=300,
+                            title=title, format="0" if whole else "0[.]00", css_classes=[f"sf-slider-{p}"])
     dt = float(ex.cfg["transport.output_interval"])
     T0 = ex.horizon(params["omega"])
     tslider = Slider(start=0.0, end=T0, value=0.0, step=dt, name="t", width=300, title="time t (s)",
@@ -131,7 +138,9 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
 
     # -- per-bacterium metrics
     per_src = ColumnDataSource({"b": [], "x0": [], "total": [], "longest": []})
-    per = figure(name="per_bacterium", width=420, height=260, title="per bacterium (lines: τ_tot, τ_max)",
+    per_title = ("per bacterium, mean over the realisations (lines: ensemble means τ_tot, τ_max)" if ex.motile
+                 else "per bacterium (lines: τ_tot, τ_max)")
+    per = figure(name="per_bacterium", width=420, height=260, title=per_title,
                  x_axis_label="bacterium (start x0 from left to right)", y_axis_label="s", tools="save,reset")
     per.vbar(x=dodge("b", -0.2), top="total", width=0.4, source=per_src, color="#1f5fbf",
              legend_label="total in zones")
@@ -163,12 +172,44 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
         arrow_src.data = fr.arrows
         trail_src.data = fr.trails
         b = dict(fr.bacteria)
-        b["colour"] = np.where(b["in_zone"] == "in zone", IN_ZONE, OUTSIDE)
+        b["colour"] = np.where(b["in_zone"] == "in zone", IN_ZONE, np.where(b["in_zone"] == "exited", EXITED, OUTSIDE))
         bact_src.data = b
         phase_div.text = (f'<span id="sf-phase">t = {fr.t:.2f} s, breath phase {fr.phase:.2f} '
                           f'(0 = peak exhalation), a(t) = {fr.a:.2f}</span>')
 
+    def show_ensemble(res, run_ms: float) -> None:
+        """A motile run: ensemble means ± standard errors, exited fraction; bars are per-bacterium means."""
+        p = state["params"]
+        sets = ", ".join(f"{ex_label(k)} = {p[k]:.6g}" if k != "strategy" else f"strategy = {p[k]}" for k in ex.names)
+
+        def se(v: float) -> str:
+            return f"{v:.3g}" if math.isfinite(v) else "n/a (one realisation)"
+
+        metrics.text = (
+            f'<table class="sf-metrics" id="sf-metrics" data-params="{_esc(json.dumps(p))}" '
+            f'data-run="{state["runs"]}">'
+            f'<tr><td colspan="2">ensemble of {res.realisations} realisation(s); the bacteria drawn are '
+            f"realisation 0's</td></tr>"
+            f'<tr><td><b>τ_tot</b></td><td><span id="sf-tau-tot" data-value="{res.tau_tot_s!r}">'
+            f'{res.tau_tot_s:.6g}</span> ± <span id="sf-tau-tot-se" data-value="{res.tau_tot_se_s!r}">'
+            f"{se(res.tau_tot_se_s)}</span> s (mean ± s.e.)</td></tr>"
+            f'<tr><td><b>τ_max</b></td><td><span id="sf-tau-max" data-value="{res.tau_max_s!r}">'
+            f'{res.tau_max_s:.6g}</span> ± <span id="sf-tau-max-se" data-value="{res.tau_max_se_s!r}">'
+            f"{se(res.tau_max_se_s)}</span> s (mean ± s.e.)</td></tr>"
+            f'<tr><td>exited</td><td><span id="sf-exited" data-value="{res.exited_fraction!r}">'
+            f"{100 * res.exited_fraction:.4g}</span> % of bacteria × realisations (inlet or top)</td></tr>"
+            f"<tr><td>horizon</td><td>T = {res.horizon_s:.4g} s, {len(res.starts)} bacteria</td></tr>"
+            f'<tr><td>run</td><td><span id="sf-run-ms">{run_ms:.0f}</span> ms (squidflow.simulate)</td></tr>'
+            f'<tr><td colspan="2" id="sf-params">{_esc(sets)}</td></tr></table>')
+        per_src.data = {"b": np.arange(len(res.starts)), "x0": res.starts[:, 0], "total": res.total_real.mean(axis=0),
+                        "longest": res.longest_real.mean(axis=0)}
+        span_tot.location = res.tau_tot_s
+        span_max.location = res.tau_max_s
+
     def show_result(res, run_ms: float) -> None:
+        if ex.motile:
+            show_ensemble(res, run_ms)
+            return
         p = res.params
         sets = ", ".join(f"{ex_label(k)} = {p[k]:.6g}" for k in PARAMETERS)
         metrics.text = (
@@ -189,7 +230,7 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     def reset_sliders(p: dict) -> None:
         state["resetting"] = True
         try:
-            for k in PARAMETERS:
+            for k in ex.names:
                 if sliders[k].value != p[k]:
                     sliders[k].value = p[k]
         finally:
@@ -197,7 +238,7 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
 
     def do_run() -> None:
         state["pending"] = False
-        raw = {k: sliders[k].value for k in PARAMETERS}
+        raw = {k: sliders[k].value for k in ex.names}
         new, errs = ex.check(raw, base=state["params"])
         if errs:
             reset_sliders(new)
@@ -267,9 +308,15 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     if errors:
         show_messages(["ignored in the page address: " + e for e in errors])
     nominal = ", ".join(f"{ex_label(k)} = {ex.nominal[k]:g}" for k in PARAMETERS)
+    swim = ""
+    if ex.motile:
+        mo = ", ".join(f"{ex_label(k)} = {ex.defaults[k]:g}" if k != "strategy" else f"{ex.defaults[k]}"
+                       for k in ex.names[len(PARAMETERS):])
+        swim = (f" Swimming bacteria (MODEL.md §11; config {_esc(mo)}): the metrics are ensemble means over the "
+                "realisations, the bacteria drawn are realisation 0's (grey: exited).")
     intro = Div(width=320, text=(
         f"{_nav(study)}<p>Preset <code>{_esc(ex.cfg.preset)}</code>: move a slider and the bacteria are "
-        f"re-simulated with <code>squidflow.simulate</code> (sliders span the study ranges; nominal {nominal}). "
+        f"re-simulated with <code>squidflow.simulate</code> (sliders span the study ranges; nominal {nominal}).{swim} "
         "The time slider (or play) moves through the run: the flow breathes with a(t).</p>"))
     controls = column(intro, *sliders.values(), tslider, play, phase_div, message, metrics)
     doc.add_root(row(controls, plot, column(per), name="live"))

@@ -5,7 +5,9 @@ velocity evaluator and the two basis fields sampled once on the figure grid
 (``figures.grid_nx`` × ``figures.grid_ny``), and answers
 
 * :meth:`Explorer.check` – parameter values from any source (a widget, a URL
-  query, a crafted websocket message) checked against the preset's study ranges;
+  query, a crafted websocket message) checked against the preset's study ranges
+  (and, for a config with ``motility.enabled``, the motility controls of
+  :data:`MOTILITY`, ranges from :func:`motility_ranges`);
 * :meth:`Explorer.run` – :func:`squidflow.simulate` for one parameter set;
 * :meth:`Explorer.frame` – what the page shows at output time index ``k``:
   the speed |U_C v_c + U_B a(t) v_b| on the grid (a linear combination of the
@@ -25,14 +27,27 @@ import numpy as np
 from ..cavity import breathing
 from ..cavity.flow import CavityFlow, build_flow
 from ..cavity.sampling import FieldGrid, grid_axes, inside_cavity
-from ..config import Config
+from ..config import SCHEMA, Config
 from ..transport import PARAMETERS, TransportResult, simulate
 
-__all__ = ["Explorer", "InputError", "LABELS", "UNITS", "check_value"]
+__all__ = ["Explorer", "InputError", "LABELS", "MOTILITY", "MOTILITY_RANGES", "UNITS", "check_choice",
+           "check_value", "motility_ranges"]
 
-#: Display names and units of the four parameters (ω's unit follows breathing.convention).
-LABELS = {"U_B": "U_B", "omega": "ω", "U_C": "U_C", "Y0": "Y0"}
-UNITS = {"U_B": "µm/s", "U_C": "µm/s", "Y0": "µm"}
+#: Display names and units of the parameters (ω's unit follows breathing.convention).
+LABELS = {"U_B": "U_B", "omega": "ω", "U_C": "U_C", "Y0": "Y0", "swim_speed": "v_s", "rotational_diffusion": "D_r",
+          "strategy": "strategy", "realisations": "realisations"}
+UNITS = {"U_B": "µm/s", "U_C": "µm/s", "Y0": "µm", "swim_speed": "µm/s", "rotational_diffusion": "rad²/s",
+         "realisations": "", "strategy": ""}
+
+#: The motility controls of a config with ``motility.enabled`` (MODEL.md §11): page name -> config key.
+#: Their start values are the config's ``[motility]`` values.
+MOTILITY = {"swim_speed": "motility.swim_speed", "rotational_diffusion": "motility.rotational_diffusion",
+            "strategy": "motility.strategy", "realisations": "motility.realisations"}
+#: Slider ranges of the motility controls when the study table (``study.parameters``) has no bounded
+#: entry for the key (the presets have none): v_s from still to about twice the 45 µm/s of
+#: *V. fischeri*; D_r over the published *Vibrio* values 0.035–0.26 rad²/s and beyond; a few
+#: realisations, so that one update stays interactive (docs/explore.md).
+MOTILITY_RANGES = {"swim_speed": (0.0, 100.0), "rotational_diffusion": (0.0, 0.5), "realisations": (1, 16)}
 
 ARROW_STRIDE = 12  # one direction arrow every this many grid points per axis
 TRAIL_POINTS = 160  # at most this many points per trail (older history is thinned)
@@ -49,9 +64,11 @@ def unit(name: str, convention: str) -> str:
     return UNITS[name]
 
 
-def check_value(name: str, raw, lo: float, hi: float, unit_text: str = "") -> float:
-    """``raw`` (str, bytes or number) as a float in [lo, hi], else :class:`InputError` naming it."""
-    allowed = f"a number in [{lo:g}, {hi:g}]" + (f" {unit_text}" if unit_text else "")
+def check_value(name: str, raw, lo: float, hi: float, unit_text: str = "", integer: bool = False) -> float:
+    """``raw`` (str, bytes or number) as a float in [lo, hi] (a whole number if ``integer``),
+    else :class:`InputError` naming it."""
+    allowed = (f"an integer in [{lo:g}, {hi:g}]" if integer else f"a number in [{lo:g}, {hi:g}]") + (
+        f" {unit_text}" if unit_text else "")
     shown = raw
     if isinstance(raw, (bytes, bytearray)):
         try:
@@ -70,7 +87,46 @@ def check_value(name: str, raw, lo: float, hi: float, unit_text: str = "") -> fl
         raise InputError(f"{name}: got {shown!r}, not a finite number; allowed: {allowed}")
     if not (lo <= v <= hi):
         raise InputError(f"{name}: got {v:g}, outside the study range; allowed: {allowed}")
+    if integer and not v.is_integer():
+        raise InputError(f"{name}: got {v:g}, not an integer; allowed: {allowed}")
     return v
+
+
+def check_choice(name: str, raw, choices) -> str:
+    """``raw`` (str or bytes) if it is one of ``choices``, else :class:`InputError` naming it."""
+    allowed = "one of " + ", ".join(choices)
+    if isinstance(raw, (bytes, bytearray)):
+        try:
+            raw = bytes(raw).decode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError(f"{name}: got undecodable bytes {bytes(raw)[:40]!r}; allowed: {allowed}") from None
+    if isinstance(raw, str) and raw in choices:
+        return raw
+    shown = raw[:40] + "…" if isinstance(raw, str) and len(raw) > 40 else raw
+    raise InputError(f"{name}: got {shown!r}; allowed: {allowed}")
+
+
+def motility_ranges(cfg: Config) -> dict[str, tuple[float, float]]:
+    """Slider ranges of the numeric motility controls.
+
+    A bounded entry of the study table for the key (e.g. ``study.parameters =
+    [{key = "motility.swim_speed", dist = "unif", params = [20, 60]}]``) gives its
+    support; otherwise :data:`MOTILITY_RANGES`.  A config value outside the range
+    widens it (the sliders start at the config's values).
+    """
+    from ..study.parameters import study_table
+
+    table = {p.key: p for p in study_table(cfg).parameters}
+    out = {}
+    for name, (lo, hi) in MOTILITY_RANGES.items():
+        key = MOTILITY[name]
+        if key in table:
+            s_lo, s_hi = table[key].support()
+            if math.isfinite(s_lo) and math.isfinite(s_hi):
+                lo, hi = s_lo, s_hi
+        v = float(cfg[key])
+        out[name] = (min(float(lo), v), max(float(hi), v))
+    return out
 
 
 @dataclass
@@ -108,6 +164,16 @@ class Explorer:
         for p, (lo, hi) in self.ranges.items():
             if not lo <= self.nominal[p] <= hi:  # the sliders start at the nominal values
                 self.ranges[p] = (min(lo, self.nominal[p]), max(hi, self.nominal[p]))
+        # swimming bacteria (MODEL.md §11): the motility controls, starting at the config's values
+        self.motile = bool(cfg["motility.enabled"])
+        self.names = tuple(PARAMETERS) + (tuple(MOTILITY) if self.motile else ())
+        self.defaults = dict(self.nominal)  # start values of every control
+        self.strategies = tuple(SCHEMA["motility"]["strategy"].choices)
+        if self.motile:
+            self.ranges.update(motility_ranges(cfg))
+            self.defaults.update({n: float(cfg[MOTILITY[n]]) for n in ("swim_speed", "rotational_diffusion")})
+            self.defaults["strategy"] = cfg["motility.strategy"]
+            self.defaults["realisations"] = int(cfg["motility.realisations"])
         geom = self.flow.geometry
         self.centres = np.asarray(geom.centres, dtype=float)
         self.radius = float(geom.radius)
@@ -148,17 +214,22 @@ class Explorer:
         """Checked parameters and one message per rejected value.
 
         Unknown names and bad values are reported and replaced by ``base`` (default:
-        the nominal values); never raises for bad input.
+        the start values: nominal, and the ``[motility]`` values of a motile config);
+        never raises for bad input.
         """
-        out = dict(base if base is not None else self.nominal)
+        out = dict(base if base is not None else self.defaults)
         errors = []
         for name, raw in values.items():
-            if name not in PARAMETERS:
-                errors.append(f"unknown parameter {str(name)[:40]!r}; allowed: {', '.join(PARAMETERS)}")
+            if name not in self.names:
+                errors.append(f"unknown parameter {str(name)[:40]!r}; allowed: {', '.join(self.names)}")
                 continue
-            lo, hi = self.ranges[name]
             try:
-                out[name] = check_value(name, raw, lo, hi, self.unit(name))
+                if name == "strategy":
+                    out[name] = check_choice(name, raw, self.strategies)
+                    continue
+                lo, hi = self.ranges[name]
+                v = check_value(name, raw, lo, hi, self.unit(name), integer=name == "realisations")
+                out[name] = int(v) if name == "realisations" else v
             except InputError as exc:
                 errors.append(str(exc))
         return out, errors
@@ -169,9 +240,25 @@ class Explorer:
 
         return horizon(self.cfg, omega)
 
+    def config_for(self, params: Mapping[str, object]) -> Config:
+        """The config of a run: ``cfg`` with the motility controls of ``params`` (motile configs)."""
+        over = {MOTILITY[n]: params[n] for n in MOTILITY if self.motile and n in params}
+        if not over:
+            return self.cfg
+        if "realisations" in over:
+            over["motility.realisations"] = int(over["motility.realisations"])
+        return self.cfg.with_overrides(over)
+
     def run(self, params: Mapping[str, float]) -> TransportResult:
-        """:func:`squidflow.simulate` for ``params`` (check them first with :meth:`check`)."""
-        return simulate(self.cfg, flow=self.flow, params=dict(params), evaluator=self.evaluator)
+        """:func:`squidflow.simulate` for ``params`` (check them first with :meth:`check`).
+
+        A motile config gives a :class:`~squidflow.transport.ensemble.MotileResult`:
+        ensemble means over the realisations; its trajectories are realisation 0's.
+        """
+        if not self.motile:
+            return simulate(self.cfg, flow=self.flow, params=dict(params), evaluator=self.evaluator)
+        four = {k: params[k] for k in PARAMETERS if k in params}
+        return simulate(self.config_for(params), flow=self.flow, params=four, evaluator=self.evaluator)
 
     def speed_scale(self, params: Mapping[str, float]) -> float:
         """Top of the colour scale: the largest fluid speed over a breath cycle (a = 0 or 1)."""
@@ -203,8 +290,11 @@ class Explorer:
                   "angle": np.arctan2(d[:, 1], d[:, 0]) - np.pi / 2}
         pos = res.positions[:, k]
         inz = res.raster[:, k]
-        bacteria = {"x": pos[:, 0], "y": pos[:, 1], "in_zone": np.where(inz, "in zone", "outside"),
-                    "index": np.arange(len(pos))}
+        state = np.where(inz, "in zone", "outside")
+        exit_time = getattr(res, "exit_time", None)  # swimmers (realisation 0): gone through the inlet or the top
+        if exit_time is not None:
+            state = np.where(exit_time[0] <= t, "exited", state)
+        bacteria = {"x": pos[:, 0], "y": pos[:, 1], "in_zone": state, "index": np.arange(len(pos))}
         stride = max(1, int(math.ceil((k + 1) / TRAIL_POINTS)))
         idx = np.unique(np.r_[np.arange(0, k + 1, stride), k])
         trails = {"xs": [res.positions[b, idx, 0] for b in range(len(pos))],
