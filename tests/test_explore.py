@@ -6,8 +6,12 @@ browser test of the module.  Chromium and chromedriver are Debian's packages
 (``make test`` and ``.ci/run`` install them); without them the tests fail with
 the install command, unless ``SQUIDFLOW_SKIP_BROWSER_TESTS=1`` opts out.
 
-The screenshot of the live view is written to the test's tmp folder; with
-``SQUIDFLOW_DOCS_SCREENSHOT=1`` it is also copied to docs/img/explore.png.
+The motile view (the `motile` preset on the same flow, 2 realisations) is served
+from a thread of the test process, so it needs no second server start.
+
+The screenshots of the live views are written to the tests' tmp folders; with
+``SQUIDFLOW_DOCS_SCREENSHOT=1`` they are also copied to docs/img/explore.png and
+docs/img/explore_motile.png.
 """
 
 from __future__ import annotations
@@ -562,13 +566,17 @@ def motile_server(motile_explorer, browser):
     th.join(10)
 
 
+SHOWN_ENSEMBLE = SHOWN.replace("text: t.textContent};", """text: t.textContent,
+        tau_tot_se_s: v('#sf-tau-tot-se'), tau_max_se_s: v('#sf-tau-max-se'), exited: v('#sf-exited')};""")
+
+
 def shown_ensemble(drv) -> dict:
-    m = shown_metrics(drv)
+    """As :func:`shown_metrics`, with the standard errors and the exited fraction (read in the same step)."""
+    m = drv.execute_script(SHOWN_ENSEMBLE, "#sf-metrics")
     if not m:
         return {}
-    for k, sel in (("tau_tot_se_s", "#sf-tau-tot-se"), ("tau_max_se_s", "#sf-tau-max-se"), ("exited", "#sf-exited")):
-        m[k] = float(deep(drv, sel).get_attribute("data-value"))
-    return m
+    out = {k: float(m[k]) for k in ("tau_tot_s", "tau_max_s", "tau_tot_se_s", "tau_max_se_s", "exited")}
+    return {**out, "run": int(m["run"]), "params": json.loads(m["params"]), "text": m["text"]}
 
 
 def test_motile_view_slider_shows_ensemble(motile_server, browser, motile_explorer, explorer, tmp_path):
@@ -606,6 +614,21 @@ def test_motile_view_slider_shows_ensemble(motile_server, browser, motile_explor
     good = wait_for(lambda: (x := shown_metrics(browser)) and x["params"]["strategy"] == "abp" and x, 30)
     assert good["params"]["swim_speed"] == value and error_text(browser) == ""
     assert motile_server["thread"].is_alive()
+    # the screenshot at 40 % of the run: realisation 0's trails
+    T = browser.execute_script("return Bokeh.documents[0].get_model_by_name('t').end")
+    dt = mex.cfg["transport.output_interval"]
+    t_shot = round(0.4 * T / dt) * dt
+    browser.execute_script(setv, "t", t_shot)
+    phase = DEEP.replace("return deep(document);", "return deep(document).textContent;")
+    wait_for(lambda: f"t = {t_shot:.2f} s" in browser.execute_script(phase, "#sf-phase"), 10)
+    browser.set_window_size(1400, 1200)  # the metrics panel in the picture too
+    time.sleep(0.3)
+    shot = tmp_path / "explore_motile.png"
+    browser.save_screenshot(str(shot))
+    browser.set_window_size(1400, 900)
+    assert shot.stat().st_size > 10_000
+    if os.environ.get("SQUIDFLOW_DOCS_SCREENSHOT") == "1":
+        shutil.copy(shot, ROOT / "docs" / "img" / "explore_motile.png")
     (tmp_path / "latency.json").write_text(json.dumps({"motile_latency_s": latency}))
     print(f"\nexplore motile latency, slider change to painted ensemble (s): {latency:.3f}; "
           f"{m['params']['realisations']} realisations, run {m['text'].split('run')[1].split('ms')[0].strip()} ms")

@@ -128,7 +128,8 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
     plot.multi_line("xs", "ys", source=trail_src, line_color="#00e5ff", line_alpha=0.8, line_width=1.2)
     bact_src = ColumnDataSource({"x": [], "y": [], "in_zone": [], "index": [], "colour": []})
     bact = plot.scatter("x", "y", source=bact_src, size=7, fill_color="colour", line_color="black",
-                        legend_label="bacteria (yellow: in a zone)")
+                        legend_label="bacteria of realisation 0 (yellow: in a zone, grey: exited)" if ex.motile
+                        else "bacteria (yellow: in a zone)")
     plot.add_tools(HoverTool(renderers=[img], tooltips=[("speed", "@image{0.0} µm/s"), ("x, y", "$x{0}, $y{0} µm")]))
     plot.add_tools(HoverTool(renderers=[bact], tooltips=[("bacterium", "@index"), ("x, y", "@x{0.0}, @y{0.0}"),
                                                          ("", "@in_zone")]))
@@ -138,7 +139,7 @@ def live_document(doc, explorer: Explorer, study: bool = False) -> None:
 
     # -- per-bacterium metrics
     per_src = ColumnDataSource({"b": [], "x0": [], "total": [], "longest": []})
-    per_title = ("per bacterium, mean over the realisations (lines: ensemble means τ_tot, τ_max)" if ex.motile
+    per_title = ("per bacterium, mean over realisations (lines: τ_tot, τ_max)" if ex.motile
                  else "per bacterium (lines: τ_tot, τ_max)")
     per = figure(name="per_bacterium", width=420, height=260, title=per_title,
                  x_axis_label="bacterium (start x0 from left to right)", y_axis_label="s", tools="save,reset")
