@@ -629,6 +629,13 @@ def test_motile_view_slider_shows_ensemble(motile_server, browser, motile_explor
     assert shot.stat().st_size > 10_000
     if os.environ.get("SQUIDFLOW_DOCS_SCREENSHOT") == "1":
         shutil.copy(shot, ROOT / "docs" / "img" / "explore_motile.png")
+    # the page address takes the motility controls too, checked by the same rules
+    q = open_live(browser, motile_server["url"] + "/?swim_speed=nan&strategy=teleport&realisations=3"
+                                                  "&rotational_diffusion=0.05")
+    err = error_text(browser)
+    assert "ignored in the page address: swim_speed: got 'nan', not a finite number" in err
+    assert "strategy: got 'teleport'; allowed: one of" in err
+    assert q["params"] == {**mex.defaults, "realisations": 3, "rotational_diffusion": 0.05}
     (tmp_path / "latency.json").write_text(json.dumps({"motile_latency_s": latency}))
     print(f"\nexplore motile latency, slider change to painted ensemble (s): {latency:.3f}; "
           f"{m['params']['realisations']} realisations, run {m['text'].split('run')[1].split('ms')[0].strip()} ms")
