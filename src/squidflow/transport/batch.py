@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from .. import metrics as M
 from ..cavity import breathing
 from ..cavity.flow import CavityFlow
 from ..config import Config
@@ -74,7 +73,7 @@ def _coupled_sets(starts, params4, centres, contact_r, k, zone_r, rtol, atol, ma
     for q in nb.prange(starts.shape[0]):
         r = I.integrate_coupled(starts[q], params4[q, 0], params4[q, 1], params4[q, 2], params4[q, 3],
                                 centres, contact_r, k, zone_r, rtol, atol, max_steps, kind, f, a, g, i,
-                                sample_t, pos[q], ev[q], res_f[q], res_i[q], track)
+                                sample_t, pos[q], ev[q], res_f[q], res_i[q], track, False)
         bad[q] = r[3]
 
 
@@ -116,8 +115,8 @@ def simulate_batch(
     res_f = np.zeros((n_sets, nb_, 3))
     res_i = np.zeros((n_sets, nb_, 6), dtype=np.int64)
     ev_buf = np.zeros((n_sets, nb_, 0))
-    if tr["integration"] == "coupled":
-        pos = np.zeros((n_sets, nb_, len(sample_t), 2))
+    if tr["integration"] == "coupled":  # sampled counters on the fly: no positions kept
+        pos = np.zeros((n_sets, nb_, 0, 2))
         bad = np.full(n_sets, -1, dtype=np.int64)
         _coupled_sets(starts, params4, centres, contact_r, tr["contact_k"], zone_r, tr["rtol"], tr["atol"],
                       tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_buf, res_f, res_i, bad, not sampled)
@@ -129,14 +128,7 @@ def simulate_batch(
                           ev_buf.reshape(n_sets * nb_, 0), res_f.reshape(-1, 3), res_i.reshape(-1, 6), not sampled)
 
     dt = met["sample_interval"]
-    if sampled and tr["integration"] == "coupled":
-        total = np.zeros((n_sets, nb_))
-        longest = np.zeros((n_sets, nb_))
-        for s in range(n_sets):
-            m = int(np.searchsorted(sample_t, T[s] * (1 + I.HORIZON_SLACK), side="right"))
-            flags = M.in_zone(pos[s, :, :m], centres, zone_r)
-            total[s], longest[s] = M.sampled_metrics(flags, dt, met["streak_bug"])
-    elif sampled:  # the integrator's on-the-fly counters
+    if sampled:  # the integrator's on-the-fly counters (both modes)
         total = res_i[:, :, 0] * dt
         runs = res_i[:, :, 1] if met["streak_bug"] else np.maximum(res_i[:, :, 1], res_i[:, :, 2])
         longest = runs * dt

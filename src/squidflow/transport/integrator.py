@@ -396,17 +396,31 @@ def _rhs_all(t, X, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i, out):
                                    kind, f, a, g, i)
 
 
+@nb.njit(inline="always", cache=True)
+def _count_sample(x, y, centres, zone_r, b, s_count, s_run, s_longest):
+    """Sampled-metric counters of bacterium ``b`` for one sample (as in :func:`integrate_one`)."""
+    if zone_g(x, y, centres, zone_r) <= 0.0:
+        s_count[b] += 1
+        s_run[b] += 1
+    else:
+        if s_run[b] > s_longest[b]:
+            s_longest[b] = s_run[b]
+        s_run[b] = 0
+
+
 @nb.njit(cache=True)
 def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rtol, atol, max_steps,
-                      kind, f, a, g, i, sample_t, pos_out, ev_out, res_f, res_i, track=True):
+                      kind, f, a, g, i, sample_t, pos_out, ev_out, res_f, res_i, track=True, store=True):
     """All bacteria as one coupled system, MATLAB ``ode45`` style (MODEL.md §10).
 
     Error: err = h ‖(Σ E_j K_j) / max(|y|, |y_new|, atol/rtol)‖_∞, accepted when
     err ≤ rtol; controller and initial step as in ``ode45`` (hmax = T/10).
-    Positions at ``sample_t`` are written to ``pos_out`` (n, m, 2); zone
-    events to ``ev_out`` (n, n_ev); per bacterium ``res_f`` (n, 3) gets
-    total, longest, t_end and ``res_i`` (n, 6) the event count in column 4 and
-    the status in column 5 (the layout of :func:`integrate_tasks`).
+    Positions at ``sample_t`` are written to ``pos_out`` (n, m, 2) when
+    ``store`` (else ``pos_out`` may be (n, 0, 2)); zone events to ``ev_out``
+    (n, n_ev); per bacterium ``res_f`` (n, 3) gets total, longest, t_end and
+    ``res_i`` (n, 6) the sampled in-zone count, longest completed run and
+    final run (columns 0-2), the step count, the event count and the status
+    (the layout of :func:`integrate_tasks`).
 
     Returns (n_steps, status, t_end, index of the first non-finite bacterium or −1).
     """
@@ -432,10 +446,15 @@ def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rto
         absh = 1.0 / rh
     m = sample_t.shape[0]
     js = 0
+    s_count = np.zeros(n, dtype=np.int64)
+    s_run = np.zeros(n, dtype=np.int64)
+    s_longest = np.zeros(n, dtype=np.int64)
     while js < m and sample_t[js] <= 0.0:
         for b in range(n):
-            pos_out[b, js, 0] = X[b, 0]
-            pos_out[b, js, 1] = X[b, 1]
+            if store:
+                pos_out[b, js, 0] = X[b, 0]
+                pos_out[b, js, 1] = X[b, 1]
+            _count_sample(X[b, 0], X[b, 1], centres, zone_r, b, s_count, s_run, s_longest)
         js += 1
     gz = np.empty(n)
     t_entry = np.zeros(n)
@@ -521,13 +540,19 @@ def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rto
         while js_end < m and sample_t[js_end] <= t_lim:
             js_end += 1
         for b in range(n):
+            if js_end == js and not track:  # no sample in this step, no crossing search
+                break
             for j in range(7):
                 Kb[j, 0] = K[j, b, 0]
                 Kb[j, 1] = K[j, b, 1]
             dense_coefficients(Kb, h, Qb)
             for q in range(js, js_end):
                 th = min(1.0, max(0.0, (sample_t[q] - t) / h))
-                pos_out[b, q, 0], pos_out[b, q, 1] = dense_eval(X[b, 0], X[b, 1], Qb, th)
+                xs, ys = dense_eval(X[b, 0], X[b, 1], Qb, th)
+                if store:
+                    pos_out[b, q, 0] = xs
+                    pos_out[b, q, 1] = ys
+                _count_sample(xs, ys, centres, zone_r, b, s_count, s_run, s_longest)
             if track:
                 gz[b], t_entry[b], total[b], longest[b], n_ev[b] = zone_step(
                     X[b, 0], X[b, 1], Xn[b, 0], Xn[b, 1], Qb, t, h, gz[b], t_entry[b], total[b],
@@ -553,6 +578,9 @@ def integrate_coupled(starts, U_B, U_C, w, T, centres, contact_r, k, zone_r, rto
         res_f[b, 0] = total[b]
         res_f[b, 1] = longest[b]
         res_f[b, 2] = t
+        res_i[b, 0] = s_count[b]
+        res_i[b, 1] = s_longest[b]
+        res_i[b, 2] = s_run[b]
         res_i[b, 3] = n_steps
         res_i[b, 4] = n_ev[b]
         res_i[b, 5] = status
