@@ -66,9 +66,15 @@ from .grid import grid_basis  # noqa: E402
 from .linear import linear_basis  # noqa: E402
 
 
-@nb.njit(inline="always", cache=True)
+@nb.njit(cache=True)
 def basis_at(x, y, kind, f, a, g, i):
-    """(v_c x, v_c y, v_b x, v_b y) at one point for any evaluator kind."""
+    """(v_c x, v_c y, v_b x, v_b y) at one point for any evaluator kind.
+
+    Compiled once as a function of its own, not inlined into its callers: the
+    integrator calls it at several places, and inlining the three evaluators
+    at each of them made the integrator's compilation several times slower
+    (docs/performance.md, "Cold start"), for no measurable speed gain.
+    """
     if kind == KIND_GRID:
         return grid_basis(x, y, f, a, g, i)
     if kind == KIND_LINEAR:
