@@ -81,6 +81,19 @@ def test_assemble_matrix_matches_reference(rng, blob):
     assert _rel(u, blobs.velocity_reference(tgt, src, frc, eps, blob)) < 1e-12
 
 
+@pytest.mark.parametrize("blob", BLOBS)
+def test_assemble_matrix_f_is_bitwise_the_c_kernel(rng, blob):
+    """The Fortran-ordered assembly (used for the LU) has exactly the entries of the row-major one."""
+    tgt, src, _ = _case(rng, n_src=23, n_tgt=17)
+    c = np.full((2 * len(tgt), 2 * len(src)), np.nan)
+    f = np.asfortranarray(np.full_like(c, np.nan))
+    kernels.assemble_matrix(tgt, src, 0.05, blobs.blob_id(blob), c)
+    kernels.assemble_matrix_f(tgt, src, 0.05, blobs.blob_id(blob), f)
+    assert np.isfinite(f).all()
+    assert np.array_equal(c, f)
+    assert np.isfortran(system_matrix(src, 0.05, blob, True))
+
+
 def test_blobs_differ(rng):
     """Negative control: the two blobs really are different kernels, so the
     per-blob comparisons above could detect a swapped blob id."""

@@ -98,3 +98,24 @@ def assemble_matrix(targets, sources, eps, blob, out):
             out[2 * j, 2 * i + 1] = bxy
             out[2 * j + 1, 2 * i] = bxy
             out[2 * j + 1, 2 * i + 1] = (A + B * dy * dy) * _INV4PI
+
+
+@nb.njit(parallel=True, cache=True)
+def assemble_matrix_f(targets, sources, eps, blob, out):
+    """:func:`assemble_matrix` for a Fortran-ordered ``out`` (what LAPACK factorises without a copy).
+
+    The same entries, bit for bit; the loop runs over sources (columns) so that
+    the writes are contiguous.
+    """
+    m = targets.shape[0]
+    n = sources.shape[0]
+    for i in nb.prange(n):
+        for j in range(m):
+            dx = targets[j, 0] - sources[i, 0]
+            dy = targets[j, 1] - sources[i, 1]
+            A, B, _ = stokeslet_coefficients(dx * dx + dy * dy, eps, blob)
+            bxy = B * dx * dy * _INV4PI
+            out[2 * j, 2 * i] = (A + B * dx * dx) * _INV4PI
+            out[2 * j + 1, 2 * i] = bxy
+            out[2 * j, 2 * i + 1] = bxy
+            out[2 * j + 1, 2 * i + 1] = (A + B * dy * dy) * _INV4PI

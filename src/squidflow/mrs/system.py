@@ -22,11 +22,15 @@ from .blobs import blob_id
 
 
 def system_matrix(sources: np.ndarray, eps: float, blob: str, free: bool) -> np.ndarray:
-    """The (2N [+3]) square system matrix (inputs already validated)."""
+    """The (2N [+3]) square system matrix (inputs already validated).
+
+    Fortran-ordered, so that LAPACK's LU factorises it in place without a
+    transposed copy (the entries are those of :func:`kernels.assemble_matrix`).
+    """
     n = sources.shape[0]
     size = 2 * n + (3 if free else 0)
-    mat = np.zeros((size, size))
-    kernels.assemble_matrix(sources, sources, eps, blob_id(blob), mat)
+    mat = np.zeros((size, size), order="F")
+    kernels.assemble_matrix_f(sources, sources, eps, blob_id(blob), mat)
     if free:
         x, y = sources[:, 0], sources[:, 1]
         # columns of U0 (−I) and Ω (−(−y_j, x_j)) in the velocity rows
