@@ -62,23 +62,25 @@ def make_evaluator(name: str, flow, cfg=None, **options) -> Evaluator:
 
 
 from .direct import direct_basis  # noqa: E402  (registration order)
-from .grid import grid_basis  # noqa: E402
+from .grid import _interpolate, grid_locate  # noqa: E402
 from .linear import linear_basis  # noqa: E402
 
 
-@nb.njit(cache=True)
+@nb.njit(inline="always", cache=True)
 def basis_at(x, y, kind, f, a, g, i):
     """(v_c x, v_c y, v_b x, v_b y) at one point for any evaluator kind.
 
-    Compiled once as a function of its own, not inlined into its callers: the
-    integrator calls it at several places, and inlining the three evaluators
-    at each of them made the integrator's compilation several times slower
-    (docs/performance.md, "Cold start"), for no measurable speed gain.
+    Inlined into its callers, so it is written to be small: one interpolation
+    and one direct sum (the grid's fallback and the direct kind share it).
+    The integrator inlines it at one place per hot loop (docs/performance.md,
+    "Cold start"): each inlined copy costs compile time.
     """
-    if kind == KIND_GRID:
-        return grid_basis(x, y, f, a, g, i)
     if kind == KIND_LINEAR:
         return linear_basis(x, y, f)
+    if kind == KIND_GRID:
+        entry, ox, oy, dx = grid_locate(x, y, f, i)
+        if entry >= 0:
+            return _interpolate(x, y, ox, oy, dx, entry, g)
     return direct_basis(x, y, f, a)
 
 

@@ -173,8 +173,8 @@ def _weights(t):
 
 
 @nb.njit(inline="always", cache=True)
-def grid_basis(x, y, f, a, g, i):
-    """(v_c, v_b) at one point by cubic interpolation, or the direct sum outside the box."""
+def grid_locate(x, y, f, i):
+    """The leaf holding (x, y): (leaf id, its origin x, y, its spacing), leaf id −1 outside both grids."""
     x_min = f[N_DIRECT]
     y_min = f[N_DIRECT + 1]
     dx = f[N_DIRECT + 2]
@@ -196,13 +196,12 @@ def grid_basis(x, y, f, a, g, i):
         u = (x - fx_min) / bsize
         v = (y - fy_min) / bsize
         if not (u >= 0.0 and v >= 0.0 and u < fnbx and v < fnby):
-            return direct_basis(x, y, f, a)
+            return -1, 0.0, 0.0, dx
         bi = int(u)
         bj = int(v)
         ox = fx_min + bi * bsize
         oy = fy_min + bj * bsize
-        entry = i[0, int(f[N_DIRECT + 12]) + bj * fnbx + bi]
-        return _interpolate(x, y, ox, oy, dx, entry, g)
+        return i[0, int(f[N_DIRECT + 12]) + bj * fnbx + bi], ox, oy, dx
     bi = int(u)
     bj = int(v)
     ox = x_min + bi * bsize
@@ -224,6 +223,15 @@ def grid_basis(x, y, f, a, g, i):
             ox += si * bsize
             oy += sj * bsize
             entry = i[0, off2 + (-entry - 1) * SPLIT2 * SPLIT2 + sj * SPLIT2 + si]
+    return entry, ox, oy, dx
+
+
+@nb.njit(inline="always", cache=True)
+def grid_basis(x, y, f, a, g, i):
+    """(v_c, v_b) at one point by cubic interpolation, or the direct sum outside the grids."""
+    entry, ox, oy, dx = grid_locate(x, y, f, i)
+    if entry < 0:
+        return direct_basis(x, y, f, a)
     return _interpolate(x, y, ox, oy, dx, entry, g)
 
 

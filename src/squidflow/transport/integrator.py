@@ -83,6 +83,13 @@ def rhs(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i):
     return U_C * cx + wb * bx + px, U_C * cy + wb * by + py
 
 
+@nb.njit(cache=True)
+def rhs_call(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i):
+    """:func:`rhs` as a called function, for the cold paths (initial step): inlined
+    code is compiled once per call site, a call is compiled once."""
+    return rhs(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+
+
 @nb.njit(inline="always", cache=True)
 def zone_g(x, y, centres, zone_r):
     """g = distance to the nearest appendage centre − zone radius (≤ 0: in the zone)."""
@@ -232,7 +239,7 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
     t = 0.0
     x = x0
     y = y0
-    fx, fy = rhs(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+    fx, fy = rhs_call(t, x, y, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
     # initial step (Hairer, Nørsett & Wanner II.4)
     sx = atol + rtol * abs(x)
     sy = atol + rtol * abs(y)
@@ -240,7 +247,7 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
     d1 = math.sqrt(0.5 * ((fx / sx) ** 2 + (fy / sy) ** 2))
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, T)
-    f1x, f1y = rhs(t + h0, x + h0 * fx, y + h0 * fy, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+    f1x, f1y = rhs_call(t + h0, x + h0 * fx, y + h0 * fy, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
     d2 = math.sqrt(0.5 * (((f1x - fx) / sx) ** 2 + ((f1y - fy) / sy) ** 2)) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
@@ -280,24 +287,31 @@ def integrate_one(x0, y0, T, U_B, U_C, w, centres, contact_r, k, zone_r, rtol, a
         if t + h >= T:
             h = T - t
             last = True
-        # stages 2..6
-        for s in range(1, 6):
+        # stages 2..6, then the new state and its derivative (stage 7, first-same-as-last):
+        # one call site of the inlined right-hand side
+        finite = True
+        for s in range(1, 7):
             xs = x
             ys = y
-            for j in range(s):
-                xs += h * A[s, j] * K[j, 0]
-                ys += h * A[s, j] * K[j, 1]
-            K[s, 0], K[s, 1] = rhs(t + C[s] * h, xs, ys, U_B, U_C, w, centres, contact_r, k,
-                                   kind, f, a, g, i)
-        xn = x
-        yn = y
-        for j in range(6):
-            xn += h * B[j] * K[j, 0]
-            yn += h * B[j] * K[j, 1]
-        if not (math.isfinite(xn) and math.isfinite(yn)):
+            if s < 6:
+                for j in range(s):
+                    xs += h * A[s, j] * K[j, 0]
+                    ys += h * A[s, j] * K[j, 1]
+                ts = t + C[s] * h
+            else:
+                for j in range(6):
+                    xs += h * B[j] * K[j, 0]
+                    ys += h * B[j] * K[j, 1]
+                if not (math.isfinite(xs) and math.isfinite(ys)):
+                    finite = False
+                    break
+                ts = t + h
+            K[s, 0], K[s, 1] = rhs(ts, xs, ys, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+        if not finite:
             status = 2
             break
-        K[6, 0], K[6, 1] = rhs(t + h, xn, yn, U_B, U_C, w, centres, contact_r, k, kind, f, a, g, i)
+        xn = xs
+        yn = ys
         ex = 0.0
         ey = 0.0
         for j in range(7):
