@@ -180,11 +180,12 @@ def bench(preset: str, n_sets: int, n_batch: int) -> dict:
     sets = P[:n_sets]
     simulate_batch(cfg, sets[:1], flow=flow, evaluator=ev)  # JIT warm-up
 
-    naive_s, naive_m = [], []
+    naive_s, naive_cpu, naive_m = [], [], []
     for p in sets:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         tot, mx, nfev = naive_set(cfg, flow, p)
         naive_s.append(time.perf_counter() - t0)
+        naive_cpu.append(time.process_time() - c0)
         naive_m.append((tot, mx, nfev))
 
     threads = numba.get_num_threads()
@@ -193,9 +194,10 @@ def bench(preset: str, n_sets: int, n_batch: int) -> dict:
     ours_s = (time.perf_counter() - t0) / n_batch
     numba.set_num_threads(1)
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         simulate_batch(cfg, P[:n_batch], flow=flow, evaluator=ev)
         ours_1 = (time.perf_counter() - t0) / n_batch
+        ours_1_cpu = (time.process_time() - c0) / n_batch
     finally:
         numba.set_num_threads(threads)
     per_naive = float(np.mean(naive_s))
@@ -210,6 +212,8 @@ def bench(preset: str, n_sets: int, n_batch: int) -> dict:
         "squidflow_per_set_s": ours_s, "squidflow_threads": threads, "squidflow_per_set_1thread_s": ours_1,
         "squidflow_batch_sets": n_batch,
         "ratio_per_set": per_naive / ours_s, "ratio_per_set_1thread": per_naive / ours_1,
+        "naive_cpu_per_set_s": float(np.mean(naive_cpu)), "squidflow_cpu_per_set_1thread_s": ours_1_cpu,
+        "ratio_cpu_1thread": float(np.mean(naive_cpu)) / ours_1_cpu,
         "projected_study_naive_s": per_naive * N_STUDY,
         "projected_study_squidflow_s": ours_s * N_STUDY,
     }
@@ -236,7 +240,13 @@ def main(argv=None) -> int:
         print(f"  per set: plain port {r['naive_per_set_s']:.3f} s, squidflow {1e3 * r['squidflow_per_set_s']:.3f} ms "
               f"({r['squidflow_threads']} threads, {r['squidflow_batch_sets']}-set batch) / "
               f"{1e3 * r['squidflow_per_set_1thread_s']:.3f} ms (1 thread)")
-        print(f"  ratio: {r['ratio_per_set']:,.0f}x ({r['ratio_per_set_1thread']:,.0f}x at 1 thread each)")
+        print(f"  ratio: {r['ratio_per_set']:,.0f}x ({r['ratio_per_set_1thread']:,.0f}x at 1 thread each); "
+              f"CPU time per set {r['naive_cpu_per_set_s']:.2f} s vs {1e3 * r['squidflow_cpu_per_set_1thread_s']:.3f} ms "
+              f"(1 thread): {r['ratio_cpu_1thread']:,.0f}x")
+        print(f"  projected {N_STUDY:,} sets from the CPU times (idle cores): plain port "
+              f"{r['naive_cpu_per_set_s'] * N_STUDY / 86400:.2f} days on one core, squidflow "
+              f"{r['squidflow_cpu_per_set_1thread_s'] * N_STUDY / r['squidflow_threads']:.0f} s on "
+              f"{r['squidflow_threads']} cores")
         print(f"  projected {N_STUDY:,} sets: plain port {r['projected_study_naive_s'] / 86400:.2f} days (one core), "
               f"squidflow {r['projected_study_squidflow_s']:.0f} s")
     if args.json:

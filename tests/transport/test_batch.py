@@ -53,6 +53,20 @@ def test_batch_equals_simulate(setup):
         assert r.tau_max_s == pytest.approx(b.tau_max_s[k], rel=1e-12, abs=1e-12)
 
 
+def test_coupled_batch_counters_equal_simulate_without_streak_bug(setup):
+    """The coupled batch counts sampled metrics inside the integrator; simulate counts them
+    from the saved positions (metrics.sampled_metrics). Both streak rules must agree."""
+    cfg, flow, ev, P = setup
+    if cfg["transport.integration"] != "coupled":
+        pytest.skip("coupled preset only")
+    cfg2 = cfg.with_overrides({"metrics.streak_bug": False})
+    b = simulate_batch(cfg2, P[:4], flow=flow, evaluator=ev)
+    for k in range(4):
+        r = simulate(cfg2, flow=flow, evaluator=ev, params=dict(zip(("U_B", "omega", "U_C", "Y0"), P[k])))
+        assert r.tau_tot_s == b.tau_tot_s[k]
+        assert r.tau_max_s == b.tau_max_s[k]
+
+
 def test_failed_sets_are_reported_not_dropped(setup):
     cfg, flow, ev, P = setup
     b = simulate_batch(cfg.with_overrides({"transport.max_steps": 3}), P[:4], flow=flow, evaluator=ev)

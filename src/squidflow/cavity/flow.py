@@ -4,8 +4,9 @@
 
 v_c is the flow of the cilia slip at U_C = 1 and v_b that of the inlet profile
 at U_B = 1; both come from one LU factorisation of the geometry's system.  The
-factorisation and the two basis force sets are cached on disk, keyed by the
-hash of every config value that determines them.
+two basis force sets are cached on disk, keyed by the hash of every config
+value that determines them; the factorisation is cached (same key) once a
+process needs it for a further solve.
 """
 
 from __future__ import annotations
@@ -169,7 +170,9 @@ def build_flow(cfg: Config, *, cache: bool = True, cache_dir: str | Path | None 
             "rigid_b": np.r_[sol_b.translation, sol_b.rotation],
         }
         if store is not None:
-            store.store("lu", {"lu": fac.lu, "piv": fac.piv})
+            # the basis forces only: the 2N × 2N LU factors (412 MB at `paper`) are written when a
+            # later process first needs them for a new solve (``CavityFlow.factorisation``); no
+            # command of the pipeline does, and writing them cost a cold start seconds of I/O
             store.store("basis", arrays)
     flow = CavityFlow(
         geometry=geom,
