@@ -10,6 +10,8 @@ timed with ``/usr/bin/time -v`` (wall, user + system CPU, peak memory), once
 cold and once warm (same folders), and its metrics are compared with the
 committed nominal run (``docs/results/<preset>/run/metrics.json``).
 
+``--compile`` only times the compilation of the main kernels (CPU seconds,
+empty numba cache; the flow and grid come from the usual squidflow cache).
 ``--breakdown`` adds a second cold process that runs the same job step by
 step (imports, flow, grid precompute, first simulate, figure runs, figures)
 and records every numba compilation with numba's event API: where the time goes.
@@ -17,6 +19,7 @@ and records every numba compilation with numba's event API: where the time goes.
 Usage::
 
     python benchmarks/bench_cold_start.py [--preset paper] [--breakdown] [--json out.json]
+    python benchmarks/bench_cold_start.py --compile
 
 The machine may be shared: the CPU seconds (user + system) are less sensitive
 to other load than the wall time; both are printed, with the load average.
@@ -88,6 +91,47 @@ print(json.dumps({"steps": steps, "compiles": compiles, "tau_tot_s": res.tau_tot
 """
 
 
+COMPILE = r"""
+import json, sys, time
+import numpy as np
+import squidflow
+from squidflow.config import load_config
+from squidflow.cavity import build_flow
+from squidflow.fields import make_evaluator
+from squidflow.transport import simulate, simulate_batch
+out = {}
+for preset in ("paper", "published-code"):
+    cfg = load_config(preset)
+    flow = build_flow(cfg)
+    ev = make_evaluator("grid", flow, cfg)
+    if preset == "paper":
+        c0 = time.process_time(); ev.basis(np.zeros((3, 2))); out["grid precompute kernel (_basis_many)"] = time.process_time() - c0
+        c0 = time.process_time(); simulate(cfg, flow=flow, evaluator=ev, cycles=0.05)
+        out["integrator of `run --preset paper` (integrate_tasks)"] = time.process_time() - c0
+    else:
+        c0 = time.process_time(); simulate_batch(cfg, np.array([[125.0, 3.0, 600.0, 225.0]]), flow=flow, evaluator=ev)
+        out["coupled batch of the published-code sweep (_coupled_sets)"] = time.process_time() - c0
+print(json.dumps(out))
+"""
+
+
+def compile_costs() -> dict:
+    """CPU seconds of the first call of each main kernel with an empty numba cache (flow and grid
+    from the usual squidflow cache, so that only the compilation is timed)."""
+    folder = Path(tempfile.mkdtemp(prefix="squidflow-numba-"))
+    try:
+        env = dict(os.environ)
+        env.pop("SQUIDFLOW_USER_NUMBA_CACHE_DIR", None)
+        env["NUMBA_CACHE_DIR"] = str(folder)
+        proc = subprocess.run([sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True)
+        if proc.returncode != 0:
+            sys.stderr.write(proc.stderr)
+            raise SystemExit("compile timing failed")
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def fresh_env(folder: Path) -> dict:
     env = dict(os.environ)
     env.pop("SQUIDFLOW_USER_NUMBA_CACHE_DIR", None)
@@ -130,8 +174,18 @@ def main(argv=None) -> int:
     ap.add_argument("--breakdown", action="store_true", help="also time each step in a second cold process")
     ap.add_argument("--no-warm", action="store_true", help="skip the warm repeat")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
+    ap.add_argument("--compile", action="store_true",
+                    help="only time the compilation of the main kernels (CPU s, empty numba cache) and exit")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
+    if args.compile:
+        costs = compile_costs()
+        print(f"compilation with an empty numba cache, CPU seconds (load average {os.getloadavg()[0]:.1f}):")
+        for k, v in costs.items():
+            print(f"  {v:7.1f} s  {k}")
+        if args.json:
+            args.json.write_text(json.dumps(costs, indent=1))
+        return 0
 
     exe = Path(sys.executable).with_name("squidflow")
     tmp = Path(tempfile.mkdtemp(prefix="squidflow-cold-"))
