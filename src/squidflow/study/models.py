@@ -233,7 +233,17 @@ class SquidModel(Model):
             P[:, j] = arr[:, col] if col is not None else self.config[f"nominal.{name}"]
         return P
 
-    def _run(self, cfg: Config, P: np.ndarray, rows: np.ndarray, out: dict[str, Any], flow, ev) -> None:
+    def _empty_out(self, n: int) -> dict[str, Any]:
+        return {"tau_tot_s": np.full(n, np.nan), "tau_max_s": np.full(n, np.nan),
+                "n_steps": np.zeros(n, dtype=np.int64), "horizon_s": np.full(n, np.nan),
+                "status": np.zeros(n, dtype=np.int64), "message": [""] * n}
+
+    def _row_overrides(self, row: np.ndarray) -> dict[str, float]:
+        """The config overrides of one sample row (a subclass may take some columns another way)."""
+        return self.table.overrides(row)
+
+    def _run(self, cfg: Config, P: np.ndarray, rows: np.ndarray, out: dict[str, Any], flow, ev,
+             arr: np.ndarray | None = None) -> None:
         from ..transport import TransportError
         from ..transport.batch import simulate_batch
 
@@ -267,18 +277,16 @@ class SquidModel(Model):
         arr = self._check_X(X)
         n = len(arr)
         P = self.batch_params(arr)
-        out = {"tau_tot_s": np.full(n, np.nan), "tau_max_s": np.full(n, np.nan),
-               "n_steps": np.zeros(n, dtype=np.int64), "horizon_s": np.full(n, np.nan),
-               "status": np.zeros(n, dtype=np.int64), "message": [""] * n}
+        out = self._empty_out(n)
         kinds = self.table.kinds()
         if not kinds["cheap"] and not kinds["flow"]:
             flow, ev = _flow_and_evaluator(self.config)
-            self._run(self.config, P, np.arange(n), out, flow, ev)
+            self._run(self.config, P, np.arange(n), out, flow, ev, arr)
         else:
             groups: dict[tuple, list[int]] = {}
             overs: dict[tuple, dict[str, float]] = {}
             for r in range(n):
-                over = self.table.overrides(arr[r])
+                over = self._row_overrides(arr[r])
                 key = tuple(sorted(over.items()))
                 groups.setdefault(key, []).append(r)
                 overs[key] = over
@@ -306,19 +314,29 @@ class SquidModel(Model):
                             out["message"][r] = f"{type(exc).__name__}: {exc}"
                         continue
                     ev = make_evaluator("direct", flow, cfg)
-                self._run(cfg, P, rows_a, out, flow, ev)
+                self._run(cfg, P, rows_a, out, flow, ev, arr)
         out["seconds"] = np.full(n, (time.perf_counter() - t0) / max(n, 1))
         return out
 
 
 # --------------------------------------------------------------------------- registry
+def squid_model(cfg: Config) -> SquidModel:
+    """The squid model of ``cfg``: :class:`SquidModel`, or with ``motility.enabled`` the stochastic
+    :class:`squidflow.study.motile.MotileSquidModel` (ensemble means, noise share)."""
+    if isinstance(cfg, Config) and cfg["motility.enabled"]:
+        from .motile import MotileSquidModel
+
+        return MotileSquidModel(cfg)
+    return SquidModel(cfg)
+
+
 def _squid_from_spec(spec: Mapping[str, Any]) -> SquidModel:
     tree = tomllib.loads(spec["config_toml"])
     cfg = Config(tree, spec.get("preset", "paper"))
     if "config_hash" in spec and cfg.hash() != spec["config_hash"]:
         raise ValueError("squid model spec: the config text does not reproduce its recorded hash "
                          f"({cfg.hash()[:12]} != {spec['config_hash'][:12]})")
-    return SquidModel(cfg)
+    return squid_model(cfg)
 
 
 def _ishigami_from_spec(spec: Mapping[str, Any]) -> IshigamiModel:
@@ -354,7 +372,7 @@ CLI_MODELS = ("squid", "ishigami", "ishigami-slow")
 def make_model(name: str, cfg: Config) -> Model:
     """The model for ``--model NAME`` (one of :data:`CLI_MODELS`) and config ``cfg``."""
     if name == "squid":
-        return SquidModel(cfg)
+        return squid_model(cfg)
     if name == "ishigami":
         return IshigamiModel(dummy=cfg["study.dummy"])
     if name == "ishigami-slow":
