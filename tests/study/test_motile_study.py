@@ -78,3 +78,17 @@ def test_motile_sweep_chunking_invariant(tiny, tmp_path):
     noise = json.loads((tmp_path / "a" / "sobol.json").read_text())["meta"]["noise"]
     for m in ("tau_tot_s", "tau_max_s"):
         assert 0.0 < noise[m]["noise_share"] < 1.0 and noise[m]["realisations"] == 3
+
+    # the comparison with the committed paper study (paired passive runs of the same config, motility off)
+    from squidflow.figures.motile_study import render_comparison
+    from squidflow.jobs.motile_study import compare, write_index
+
+    comp = compare(tmp_path / "a", "docs/results/paper/sweep")
+    pairs = pd.read_parquet(tmp_path / "a" / "passive_pairs.parquet")
+    assert len(pairs) == len(ta) and (pairs["status"] == 0).all()
+    d = comp["metrics"]["tau_tot_s"]
+    assert d["paper_study"]["n"] == 81920 and d["motile_study"]["n"] == len(ta)
+    assert d["paired_difference"]["mean"] == pytest.approx(ta["tau_tot_s"].mean() - pairs["tau_tot_s"].mean())
+    assert d["indices_paper"]["rank_by_ST"][0] == "omega"
+    render_comparison(tmp_path / "a", dpi=30)
+    assert "Noise share" in write_index(tmp_path / "a", comp).read_text()
