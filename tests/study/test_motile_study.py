@@ -90,5 +90,8 @@ def test_motile_sweep_chunking_invariant(tiny, tmp_path):
     assert d["paper_study"]["n"] == 81920 and d["motile_study"]["n"] == len(ta)
     assert d["paired_difference"]["mean"] == pytest.approx(ta["tau_tot_s"].mean() - pairs["tau_tot_s"].mean())
     assert d["indices_paper"]["rank_by_ST"][0] == "omega"
+    noise = comp["noise"]["tau_tot_s"]
+    assert d["indices_motile"]["ST_noise_floor"] == pytest.approx(
+        noise["E_var_given_x"] / 3 / noise["var_of_ensemble_mean"])
     render_comparison(tmp_path / "a", dpi=30)
     assert "Noise share" in write_index(tmp_path / "a", comp).read_text()

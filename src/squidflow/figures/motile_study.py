@@ -55,7 +55,9 @@ def figure_comparison(comp: dict, motile, pairs, paper) -> Figure:
                         dtype=float)
         a.bar(x - 0.2, _arr(im["ST"]), 0.4, yerr=_arr(im["ST_conf"]), color="tab:red", label="motile ST")
         a.bar(x + 0.2, st_p, 0.4, yerr=ci_p, color="0.5", label="paper ST")
-        a.axhline(comp["significance"], color="k", ls=":", lw=0.8)
+        a.axhline(comp["significance"], color="k", ls=":", lw=0.8, label="5 % line")
+        if "ST_noise_floor" in im:
+            a.axhline(im["ST_noise_floor"], color="tab:red", ls="--", lw=0.8, label="motile noise floor of ST")
         a.set_xticks(x, [n.replace("motility.", "") for n in names], rotation=30, fontsize=7)
         a.set_title(f"total indices of {LABEL[m]}", fontsize=9)
         a.legend(fontsize=7)

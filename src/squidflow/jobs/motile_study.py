@@ -30,10 +30,24 @@ METRICS = ("tau_tot_s", "tau_max_s")
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
+def _arr(a) -> np.ndarray:
+    return np.array([np.nan if x is None else x for x in a], dtype=float)
+
+
 def _dist(v: np.ndarray) -> dict[str, Any]:
     v = np.asarray(v, dtype=float)
     return {"n": int(len(v)), "mean": float(v.mean()), "sd": float(v.std(ddof=1)),
             "quantiles": {str(q): float(np.quantile(v, q)) for q in QUANTILES}}
+
+
+def st_noise_floor(noise: dict[str, Any]) -> float:
+    """The ST every parameter gets from the residual noise of the ensemble means alone.
+
+    Each row's ensemble mean carries independent noise of variance s² = E[Var(Y|X)] / R,
+    so Jansen's ST_i = E[(f(A) − f(A_B^i))²] / (2 V) gains s² / V, V = Var(ensemble mean)
+    (what a dummy parameter's ST would estimate); S1 (Saltelli 2010) is unbiased.
+    """
+    return float(noise["E_var_given_x"] / noise["realisations"] / noise["var_of_ensemble_mean"])
 
 
 def _indices(sobol: dict, metric: str, significance: float) -> dict[str, Any]:
@@ -107,6 +121,14 @@ def compare(motile_dir: str | Path, paper_dir: str | Path, run_dir: str | Path |
                                   "spearman_with_rotational_diffusion": float(spearmanr(diff, dr)[0])},
             "mean_standard_error_of_set": float(mt[f"{m}_sem"].mean()),
             "indices_motile": _indices(msob, m, sig), "indices_paper": _indices(psob, m, sig)}
+        if out["noise"]:
+            floor = st_noise_floor(out["noise"][m])
+            im = out["metrics"][m]["indices_motile"]
+            st, stc = _arr(im["ST"]), _arr(im["ST_conf"])
+            im["ST_noise_floor"] = floor
+            im["ST_minus_noise_floor"] = (st - floor).tolist()
+            im["significant_ST_above_noise"] = [n for n, a, c in zip(im["names"], st, stc)
+                                                if a - c > max(sig, floor)]
     out["exited_fraction_mean"] = float(mt["exited_fraction"].mean())
     for key, d in (("nominal_motile", run_dir), ("nominal_paper", paper_run)):
         if d is not None and (Path(d) / "metrics.json").is_file():
@@ -164,6 +186,11 @@ def write_index(motile_dir: str | Path, comp: dict[str, Any]) -> Path:
         L += ["", f"Ranking by ST: motile {', '.join(im['rank_by_ST'])}; paper {', '.join(ip['rank_by_ST'])}. "
               f"Significant (ST − conf > {comp['significance']}): motile {', '.join(im['significant_ST']) or 'none'}; "
               f"paper {', '.join(ip['significant_ST']) or 'none'}."]
+        if "ST_noise_floor" in im:
+            L += ["", f"Noise floor of the motile ST (residual noise of the {comp['realisations']}-realisation means, "
+                  f"E[Var(Y|X)] / R / Var(mean) — what a dummy's ST would be): {im['ST_noise_floor']:.3f}. "
+                  f"Significant above max(floor, {comp['significance']}): "
+                  f"{', '.join(im['significant_ST_above_noise']) or 'none'}."]
     if "nominal_motile" in comp:
         nm, npp = comp["nominal_motile"], comp.get("nominal_paper", {})
         L += ["", "## Nominal point", "",
