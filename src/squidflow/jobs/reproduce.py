@@ -78,7 +78,12 @@ def reproduce_job(cfg: Config, out_dir: Path, *, scale: str = "quick", executor:
     _timed(times, "extreme-parameter trajectories", extremes, verbose)
     from ..figures.study import render_study_figures
 
-    figs = _timed(times, "study figures", lambda: render_study_figures(sweep_dir, cfg=cfg), verbose)
+    from ..figures.methods import render_method_figures
+
+    # the same set `squidflow figures DIR` rebuilds: Figs 6-7, the supplement and the indices figure
+    figs = _timed(times, "study figures",
+                  lambda: list(render_study_figures(sweep_dir, cfg=cfg)) + list(render_method_figures(sweep_dir)),
+                  verbose)
     times["total"] = time.perf_counter() - t_all
     summary = {
         "preset": cfg.preset, "scale": scale, "n_base": n_base, "n_sets": sweep["n_sets"],
