@@ -130,7 +130,14 @@ def test_motile_explorer_controls_and_checks(motile_explorer, explorer):
     assert not explorer.motile and explorer.names == ("U_B", "omega", "U_C", "Y0")
     assert mex.names == ("U_B", "omega", "U_C", "Y0", "swim_speed", "rotational_diffusion", "strategy",
                          "realisations")
-    assert mex.ranges["swim_speed"] == (0.0, 100.0) and mex.ranges["rotational_diffusion"] == (0.0, 0.5)
+    # the motile preset's study table gives the ranges; without an entry, the documented fallback
+    table = {e["key"]: tuple(e["params"]) for e in mcfg["study.parameters"]}
+    assert mex.ranges["swim_speed"] == table.get("motility.swim_speed", (0.0, 100.0))
+    assert mex.ranges["rotational_diffusion"] == table.get("motility.rotational_diffusion", (0.0, 0.5))
+    from squidflow.explore import motility_ranges as _ranges
+
+    bare = _ranges(mcfg.with_overrides({"study.parameters": []}))
+    assert bare["swim_speed"] == (0.0, 100.0) and bare["rotational_diffusion"] == (0.0, 0.5)
     assert mex.ranges["realisations"] == (1, 16)
     assert mex.defaults["strategy"] == mcfg["motility.strategy"]
     assert mex.defaults["realisations"] == mcfg["motility.realisations"]
@@ -144,8 +151,10 @@ def test_motile_explorer_controls_and_checks(motile_explorer, explorer):
     p, errs = mex.check({"swim_speed": "nan", "rotational_diffusion": 7, "strategy": "teleport",
                          "realisations": "2.5", "omega": "2"})
     assert p == {**mex.defaults, "omega": 2.0}
-    assert errs == ["swim_speed: got 'nan', not a finite number; allowed: a number in [0, 100] µm/s",
-                    "rotational_diffusion: got 7, outside the study range; allowed: a number in [0, 0.5] rad²/s",
+    (vlo, vhi), (dlo, dhi) = mex.ranges["swim_speed"], mex.ranges["rotational_diffusion"]
+    assert errs == [f"swim_speed: got 'nan', not a finite number; allowed: a number in [{vlo:g}, {vhi:g}] µm/s",
+                    f"rotational_diffusion: got 7, outside the study range; allowed: a number in [{dlo:g}, {dhi:g}] "
+                    "rad²/s",
                     "strategy: got 'teleport'; allowed: one of abp, run-tumble, run-reverse, run-reverse-flick",
                     "realisations: got 2.5, not an integer; allowed: an integer in [1, 16]"]
     p, errs = mex.check({"strategy": b"abp", "realisations": "3", "swim_speed": "20"})

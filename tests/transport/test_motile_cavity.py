@@ -284,11 +284,13 @@ def test_check_job_motile(tmp_path, small):
 def test_bit_identical_across_executors_and_chunks(small):
     """The sweep's squid model on a motile config: chunks in-process vs one chunk in a spawned worker."""
     from squidflow.study.executors import InProcessExecutor, ProcessPoolChunkExecutor
-    from squidflow.study.models import SquidModel
+    from squidflow.study.models import make_model
 
     cfg, _, _ = small
-    X = checks.study_sample(cfg, 3, seed=21)
-    spec = SquidModel(cfg).spec()
+    model = make_model("squid", cfg)  # the sweep's model: U_B, omega, U_C, Y0 and the preset's motility columns
+    lo, hi = np.array(model.bounds, dtype=float).T
+    X = lo + (hi - lo) * np.random.default_rng(21).random((3, len(lo)))
+    spec = model.spec()
     with InProcessExecutor() as ex:
         chunks = dict(ex.run(spec, [(1, X[2:]), (0, X[:2])]))  # out of order, as after a resume
     with ProcessPoolChunkExecutor(1) as ex:
