@@ -1,31 +1,91 @@
 """Point numba's on-disk cache at a folder keyed by the package's source.
 
 numba's cache of a compiled function is invalidated when *its own* file
-changes, not when a function it inlines from another file changes: an edited
-kernel could silently keep running its old compiled code.  squidflow therefore
-keys the whole cache by a hash of all its modules that use numba, so any change
-to any of them recompiles everything once.  A user's own ``NUMBA_CACHE_DIR`` is
-respected (a subfolder keyed the same way is used inside it).
+changes, not when a function it inlines from another file changes, nor when a
+constant it reads from another module does: an edited kernel could silently
+keep running its old compiled code.  squidflow therefore keys the whole cache
+by a hash of every module that imports numba and, transitively, every package
+module those import (:func:`hashed_modules`), so any change to any of them
+recompiles everything once, while editing the command line or a figure
+recompiles nothing.  A user's own ``NUMBA_CACHE_DIR`` is respected (a subfolder
+keyed the same way is used inside it).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 import sys
 from pathlib import Path
 
+#: A module that uses numba imports it (``import numba`` or ``from numba ...``).
+_IMPORTS_NUMBA = re.compile(r"^\s*(import numba|from numba)\b", re.M)
+
+
+def _package_imports(path: Path, root: Path) -> set[Path]:
+    """The package's own modules that the module at ``path`` imports (relative or ``squidflow.``)."""
+    import ast
+
+    package = list(path.relative_to(root).parts[:-1])  # the package a relative import starts from
+    found: set[Path] = set()
+
+    def add(mod: list[str]) -> None:
+        base = root.joinpath(*mod) if mod else root
+        for cand in (base.with_suffix(".py"), base / "__init__.py"):
+            if cand.is_file():
+                found.add(cand)
+
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                mod = package[: len(package) - (node.level - 1)]
+            elif node.module and node.module.split(".")[0] == "squidflow":
+                mod = []
+            else:
+                continue
+            names = node.module.split(".") if node.module else []
+            if not node.level and names:
+                names = names[1:]
+            add(mod + names)
+            for alias in node.names:  # ``from . import integrator``: a submodule
+                add(mod + names + [alias.name])
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] == "squidflow":
+                    add(alias.name.split(".")[1:])
+    return found
+
+
+def hashed_modules() -> list[Path]:
+    """The package modules that can affect compiled code, sorted.
+
+    Those are the modules that import numba and, transitively, every package
+    module they import (a compiled function freezes the globals it reads, such as
+    constants imported from another module).  A module outside that set (the
+    command line, the figures, say) cannot change compiled code, so editing it
+    recompiles nothing.
+    """
+    root = Path(__file__).parent
+    todo = [p for p in sorted(root.rglob("*.py"))
+            if p.name != "_numba_cache.py" and _IMPORTS_NUMBA.search(p.read_text(encoding="utf-8"))]
+    keep: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path in keep or path.name == "_numba_cache.py":
+            continue
+        keep.add(path)
+        todo.extend(_package_imports(path, root) - keep)
+    return sorted(keep)
+
 
 def source_hash() -> str:
-    """Hash of every package module that uses numba (the others cannot affect compiled code)."""
+    """Hash of :func:`hashed_modules` (their paths and contents)."""
     root = Path(__file__).parent
     h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        text = path.read_bytes()
-        if b"numba" not in text or path.name == "_numba_cache.py":
-            continue
+    for path in hashed_modules():
         h.update(path.relative_to(root).as_posix().encode())
-        h.update(text)
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
