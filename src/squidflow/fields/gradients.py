@@ -33,7 +33,7 @@ import numpy as np
 
 from ..mrs.kernels import stokeslet_coefficients
 from .base import KIND_GRID, KIND_LINEAR
-from .grid import CELLS, N_DIRECT, SPLIT1, SPLIT2, _weights
+from .grid import CELLS, _weights, grid_locate
 
 __all__ = ["basis_grad_at", "basis_gradients", "stokeslet_derivatives"]
 
@@ -141,54 +141,10 @@ def _interp_grad(x, y, ox, oy, dx, entry, g, out):
 @nb.njit(cache=True)
 def grid_grad(x, y, f, a, g, i, out):
     """Values and gradients from the grid interpolant (exact sum outside the grids)."""
-    x_min = f[N_DIRECT]
-    y_min = f[N_DIRECT + 1]
-    dx = f[N_DIRECT + 2]
-    nbx = int(f[N_DIRECT + 3])
-    nby = int(f[N_DIRECT + 4])
-    off1 = int(f[N_DIRECT + 5])
-    off2 = int(f[N_DIRECT + 6])
-    bsize = CELLS * dx
-    u = (x - x_min) / bsize
-    v = (y - y_min) / bsize
-    if not (u >= 0.0 and v >= 0.0 and u < nbx and v < nby):
-        fx_min = f[N_DIRECT + 7]
-        fy_min = f[N_DIRECT + 8]
-        dx = f[N_DIRECT + 9]
-        fnbx = int(f[N_DIRECT + 10])
-        fnby = int(f[N_DIRECT + 11])
-        bsize = CELLS * dx
-        u = (x - fx_min) / bsize
-        v = (y - fy_min) / bsize
-        if not (u >= 0.0 and v >= 0.0 and u < fnbx and v < fnby):
-            direct_grad(x, y, f, a, out)
-            return
-        bi = int(u)
-        bj = int(v)
-        entry = i[0, int(f[N_DIRECT + 12]) + bj * fnbx + bi]
-        _interp_grad(x, y, fx_min + bi * bsize, fy_min + bj * bsize, dx, entry, g, out)
+    entry, ox, oy, dx = grid_locate(x, y, f, i)
+    if entry < 0:
+        direct_grad(x, y, f, a, out)
         return
-    bi = int(u)
-    bj = int(v)
-    ox = x_min + bi * bsize
-    oy = y_min + bj * bsize
-    entry = i[0, bj * nbx + bi]
-    if entry < 0:  # level 1
-        bsize /= SPLIT1
-        dx /= SPLIT1
-        si = min(int((x - ox) / bsize), SPLIT1 - 1)
-        sj = min(int((y - oy) / bsize), SPLIT1 - 1)
-        ox += si * bsize
-        oy += sj * bsize
-        entry = i[0, off1 + (-entry - 1) * SPLIT1 * SPLIT1 + sj * SPLIT1 + si]
-        if entry < 0:  # level 2
-            bsize /= SPLIT2
-            dx /= SPLIT2
-            si = min(int((x - ox) / bsize), SPLIT2 - 1)
-            sj = min(int((y - oy) / bsize), SPLIT2 - 1)
-            ox += si * bsize
-            oy += sj * bsize
-            entry = i[0, off2 + (-entry - 1) * SPLIT2 * SPLIT2 + sj * SPLIT2 + si]
     _interp_grad(x, y, ox, oy, dx, entry, g, out)
 
 
