@@ -23,11 +23,16 @@ from pathlib import Path
 _IMPORTS_NUMBA = re.compile(r"^\s*(import numba|from numba)\b", re.M)
 
 
+#: ``from .x import a, b`` / ``from squidflow.x import (a, b)`` (read as text: parsing is 20× slower
+#: and this runs at every import of squidflow).
+_FROM = re.compile(r"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)", re.M)
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+(squidflow[\w.]*)", re.M)
+
+
 def _package_imports(path: Path, root: Path) -> set[Path]:
     """The package's own modules that the module at ``path`` imports (relative or ``squidflow.``)."""
-    import ast
-
     package = list(path.relative_to(root).parts[:-1])  # the package a relative import starts from
+    text = path.read_text(encoding="utf-8")
     found: set[Path] = set()
 
     def add(mod: list[str]) -> None:
@@ -36,24 +41,21 @@ def _package_imports(path: Path, root: Path) -> set[Path]:
             if cand.is_file():
                 found.add(cand)
 
-    for node in ast.walk(ast.parse(path.read_bytes())):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                mod = package[: len(package) - (node.level - 1)]
-            elif node.module and node.module.split(".")[0] == "squidflow":
-                mod = []
-            else:
-                continue
-            names = node.module.split(".") if node.module else []
-            if not node.level and names:
-                names = names[1:]
-            add(mod + names)
-            for alias in node.names:  # ``from . import integrator``: a submodule
-                add(mod + names + [alias.name])
-        elif isinstance(node, ast.Import):
-            for alias in node.names:
-                if alias.name.split(".")[0] == "squidflow":
-                    add(alias.name.split(".")[1:])
+    for dots, module, names in _FROM.findall(text):
+        parts = [p for p in module.split(".") if p]
+        if dots:
+            mod = package[: len(package) - (len(dots) - 1)] + parts
+        elif parts and parts[0] == "squidflow":
+            mod = parts[1:]
+        else:
+            continue
+        add(mod)
+        for name in names.strip("()").replace("\n", " ").split(","):  # ``from . import integrator``
+            word = name.split()
+            if word:
+                add(mod + [word[0]])
+    for module in _IMPORT.findall(text):
+        add(module.split(".")[1:])
     return found
 
 
