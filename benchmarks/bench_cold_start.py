@@ -70,14 +70,16 @@ mark("import squidflow (numba, scipy, numpy)", t_start)
 cfg = load_config(sys.argv[1])
 t0 = time.perf_counter(); flow = build_flow(cfg); mark("flow: geometry, assembly + LU, solves, cache write", t0)
 steps["  of which assembly + LU"] = flow.timings["factorise_s"]
-t0 = time.perf_counter(); ev = build_evaluator(cfg, flow, False); mark("evaluator (grid precompute, compile of its kernel, cache write)", t0)
-steps["  of which node evaluation"] = getattr(ev, "precompute_s", 0.0)
-t0 = time.perf_counter(); res = simulate(cfg, flow=flow, evaluator=ev); mark("first simulate (compile + metric run)", t0)
+t0 = time.perf_counter(); ev = build_evaluator(cfg, flow, False, lazy=True); mark("evaluator (lazy grid: its layout only, as in run_job)", t0)
+t0 = time.perf_counter(); res = simulate(cfg, flow=flow, evaluator=ev); mark("first simulate (compile + metric run + the leaves it visits)", t0)
+steps["  leaves evaluated by the metric run"] = int(ev.counts.sum() - ev.n_missing())
 t0 = time.perf_counter(); simulate(cfg, flow=flow, evaluator=ev); mark("  a second simulate (warm)", t0)
 t0 = time.perf_counter()
 fig = simulate(cfg, flow=flow, evaluator=ev, cycles=cfg["transport.figure_cycles"])
 steady = simulate(cfg, flow=flow, evaluator=ev, cycles=cfg["transport.figure_cycles"], steady=True)
-mark("figure runs (breathing and steady)", t0)
+mark("figure runs (breathing and steady, + their new leaves)", t0)
+steps["  leaves evaluated in all (of the grid's)"] = f"{int(ev.counts.sum() - ev.n_missing())} of {int(ev.counts.sum())}"
+t0 = time.perf_counter(); ev.save(); mark("cache write of the partial grid", t0)
 t0 = time.perf_counter()
 import matplotlib
 matplotlib.use("Agg")
@@ -232,7 +234,7 @@ def main(argv=None) -> int:
         b = report["breakdown"]
         print("\nbreakdown (second cold process, step by step):")
         for k, v in b["steps"].items():
-            print(f"  {v:8.1f} s  {k}")
+            print(f"  {v:8.1f} s  {k}" if isinstance(v, float) else f"  {v!s:>10}  {k}")
         print("  numba compilations (nested: a caller's time includes its callees'):")
         for name, s in b["compiles"]:
             if s >= 0.2:

@@ -103,3 +103,51 @@ def test_grid_cache_hit_corruption_and_key(tmp_path):
 def test_unknown_evaluator_lists_choices(flow10):
     with pytest.raises(ValueError, match=r"flow.evaluator: unknown evaluator 'fmm'; allowed: 'direct', 'grid'"):
         make_evaluator("fmm", flow10)
+
+
+def test_lazy_grid_gives_bit_identical_leaves_and_results(cfg10, flow10, grid10, tmp_path):
+    """A lazily filled grid (``squidflow run``) equals the precomputed one bit for bit: the
+    leaves a run evaluates, the run itself, and the grid completed from the cached partial one."""
+    from squidflow.transport import simulate
+
+    total = int(grid10.counts.sum())
+    lazy = GridEvaluator(flow10, cfg10, cache_dir=tmp_path, lazy=True)
+    assert lazy.n_missing() == total and lazy.pack_lazy()[0] == 3  # KIND_GRID_LAZY
+    full_run = simulate(cfg10, flow=flow10, evaluator=grid10)
+    lazy_run = simulate(cfg10, flow=flow10, evaluator=lazy)
+    np.testing.assert_array_equal(lazy_run.positions, full_run.positions)
+    assert (lazy_run.tau_tot_s, lazy_run.tau_max_s) == (full_run.tau_tot_s, full_run.tau_max_s)
+    filled = ~np.isnan(lazy.values[:, 0, 0, 0])
+    assert 0 < filled.sum() < 0.5 * total  # one run visits a small part of the grid
+    np.testing.assert_array_equal(lazy.values[filled], grid10.values[filled])
+    assert np.isnan(lazy.values[~filled]).all()
+
+    lazy.save()
+    again = GridEvaluator(flow10, cfg10, cache_dir=tmp_path, lazy=True)
+    assert again.cache_status == "hit" and again.n_missing() == total - filled.sum()
+    assert again.pack()[0] == grid10.pack()[0]  # pack() evaluates the rest first (and caches it)
+    assert again.n_missing() == 0
+    np.testing.assert_array_equal(again.values, grid10.values)
+    assert GridEvaluator(flow10, cfg10, cache_dir=tmp_path, lazy=True).n_missing() == 0  # cached complete
+
+
+def test_lazy_fill_of_every_level_and_the_far_grid(cfg10, flow10, grid10):
+    """fill_leaf on a leaf of each level (0, 1, 2, far) reproduces the precomputed nodes exactly."""
+    from squidflow.fields import single_threaded
+    from squidflow.fields.base import KIND_GRID_LAZY, _basis_many
+
+    lazy = GridEvaluator(flow10, cfg10, cache=False, lazy=True)
+    layout = lazy.layout()
+    edges = np.r_[0, np.cumsum(lazy.counts)]
+    picks = [int(edges[k] + (edges[k + 1] - edges[k]) // 2) for k in range(4)]
+    pts = np.array([layout["leaf_origin"][p] + 4.3 * layout["leaf_dx"][p] for p in picks])
+    out = np.empty((len(pts), 4))
+    kind, f, a, g, i = lazy.pack_lazy()
+    assert kind == KIND_GRID_LAZY
+    with single_threaded(kind):
+        _basis_many(pts, kind, f, a, g, i, out)
+    for p in picks:
+        np.testing.assert_array_equal(lazy.values[p], grid10.values[p])
+    want = np.c_[grid10.basis(pts)]
+    np.testing.assert_array_equal(out, want)
+    assert lazy.n_missing() == lazy.counts.sum() - len(picks)

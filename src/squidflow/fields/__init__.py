@@ -5,11 +5,12 @@ that the compiled integrator passes to :func:`squidflow.fields.base.basis_at`;
 one compiled integrator therefore serves every evaluator.
 
 - ``"direct"``: the exact sum over every Stokeslet (the reference);
-- ``"grid"``: cubic interpolation on a refined precomputed grid (the default).
+- ``"grid"``: cubic interpolation on a refined precomputed grid (the default;
+  ``lazy=True`` evaluates its leaves on first use, for single runs).
 """
 
-from .base import EVALUATORS, Evaluator, make_evaluator
+from .base import EVALUATORS, Evaluator, make_evaluator, single_threaded
 from .direct import DirectEvaluator
 from .grid import GridEvaluator
 
-__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "GridEvaluator", "make_evaluator"]
+__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "GridEvaluator", "make_evaluator", "single_threaded"]

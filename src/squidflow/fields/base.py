@@ -11,12 +11,15 @@ return (v_c, v_b) at a point exactly as :meth:`CavityFlow.basis_velocity` would
 
 from __future__ import annotations
 
+import contextlib
+
 import numba as nb
 import numpy as np
 
 KIND_DIRECT = 0
 KIND_GRID = 1
 KIND_LINEAR = 2
+KIND_GRID_LAZY = 3  # a grid whose leaves are evaluated on first use (single-threaded callers only)
 
 EVALUATORS: dict[str, type] = {}
 
@@ -51,6 +54,21 @@ class Evaluator:
         return out[:, :2], out[:, 2:]
 
 
+@contextlib.contextmanager
+def single_threaded(kind: int):
+    """Run the compiled kernels called inside on one thread if ``kind`` is :data:`KIND_GRID_LAZY`
+    (a lazily filled grid is written by whichever thread first meets a leaf)."""
+    if kind != KIND_GRID_LAZY:
+        yield
+        return
+    n = nb.get_num_threads()
+    nb.set_num_threads(1)
+    try:
+        yield
+    finally:
+        nb.set_num_threads(n)
+
+
 def make_evaluator(name: str, flow, cfg=None, **options) -> Evaluator:
     """An evaluator by name (``flow.evaluator``); unknown names list the valid ones.
 
@@ -62,7 +80,7 @@ def make_evaluator(name: str, flow, cfg=None, **options) -> Evaluator:
 
 
 from .direct import direct_basis  # noqa: E402  (registration order)
-from .grid import _interpolate, grid_locate  # noqa: E402
+from .grid import _interpolate, fill_leaf, grid_locate  # noqa: E402
 from .linear import linear_basis  # noqa: E402
 
 
@@ -77,9 +95,11 @@ def basis_at(x, y, kind, f, a, g, i):
     """
     if kind == KIND_LINEAR:
         return linear_basis(x, y, f)
-    if kind == KIND_GRID:
+    if kind == KIND_GRID or kind == KIND_GRID_LAZY:
         entry, ox, oy, dx = grid_locate(x, y, f, i)
         if entry >= 0:
+            if kind == KIND_GRID_LAZY and not g[entry, 0, 0, 0] == g[entry, 0, 0, 0]:
+                fill_leaf(entry, ox, oy, dx, f, a, g)  # NaN: not evaluated yet
             return _interpolate(x, y, ox, oy, dx, entry, g)
     return direct_basis(x, y, f, a)
 

@@ -27,12 +27,26 @@ the exact direct sum: never a wrong value, only a slower one.
 Data packed for the compiled kernel (see :mod:`squidflow.fields.base`):
 ``f`` = direct-sum scalars (eps, blob, rigid unknowns; 8 values) followed by
 x_min, y_min, Δ0, nbx, nby, offset of table 1, offset of table 2, then the
-far grid's x_min, y_min, spacing, nbx, nby and table offset;
+far grid's x_min, y_min, spacing, nbx, nby and table offset, then the number
+of main-grid leaves (far leaves follow them);
 ``a`` = the direct-sum sources and forces (fallback);
-``g`` = (n_leaves, 11, 11, 4) node values;
+``g`` = (n_leaves, 11, 11, 4) node values (NaN in a leaf not yet evaluated);
 ``i`` = (1, L) int64: table 0 (nby × nbx), then table 1 (n1 × 4 × 4), then
 table 2 (n2 × 2 × 2); entries ≥ 0 are leaf ids, entries < 0 are −(k + 1) for
 refined block k of the next level.
+
+Lazy evaluation
+---------------
+A leaf's node values are exact sums that do not depend on the order in which
+leaves are evaluated, so they can be computed on first use: ``GridEvaluator(...,
+lazy=True)`` starts with every value NaN, and :func:`fill_leaf` evaluates a
+leaf the first time a point falls in it (inside the compiled integrator, so the
+caller must be single-threaded: :meth:`GridEvaluator.pack_lazy`).  Each node is
+computed from the same integer lattice key with the same operations as the full
+precompute, so a lazily filled leaf is bit for bit the precomputed one (tested),
+and every result is identical.  ``squidflow run`` uses it: one nominal run visits
+~10 % of the leaves.  The partly filled grid is cached; a caller that needs
+every leaf (:meth:`GridEvaluator.pack`, a sweep) evaluates the rest.
 """
 
 from __future__ import annotations
@@ -46,7 +60,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..cache import ArrayCache
-from .base import KIND_GRID, Evaluator, register
+from .base import KIND_GRID, KIND_GRID_LAZY, Evaluator, register
 from .direct import DirectEvaluator, direct_basis
 
 CELLS = 8  # cells per block side
@@ -155,6 +169,11 @@ def build_layout(points: np.ndarray, settings: dict) -> dict:
     }
 
 
+def node_keys(nodes: np.ndarray, origin: np.ndarray, step: float) -> np.ndarray:
+    """Integer lattice keys of node coordinates (the precompute and :func:`fill_leaf` share them)."""
+    return np.rint((nodes - origin) / step).astype(np.int64)
+
+
 def leaf_nodes(origin: np.ndarray, dx: np.ndarray) -> np.ndarray:
     """(n_leaves, NODES, NODES, 2) node coordinates (index [j, i] = y, x)."""
     k = np.arange(NODES) - 1.0
@@ -226,6 +245,39 @@ def grid_locate(x, y, f, i):
     return entry, ox, oy, dx
 
 
+@nb.njit(cache=True)
+def fill_leaf(entry, ox, oy, dx, f, a, g):
+    """Evaluate the 11 × 11 nodes of leaf ``entry`` (origin ox, oy; spacing dx) by the exact sum.
+
+    The same coordinates as the precompute: node (j, q) at origin + (q − 1, j − 1) dx,
+    rounded to its key on the finest lattice of its grid (main or far) and rebuilt as
+    lattice origin + key × step; so the values are bit for bit the precomputed ones.
+    Node (0, 0)'s first component, the "evaluated" mark, is written last.
+    """
+    if entry >= int(f[N_DIRECT + 13]):  # a far leaf
+        gx = f[N_DIRECT + 7]
+        gy = f[N_DIRECT + 8]
+        step = f[N_DIRECT + 9]
+    else:
+        gx = f[N_DIRECT]
+        gy = f[N_DIRECT + 1]
+        step = f[N_DIRECT + 2] / (SPLIT1 * SPLIT2)
+    first = 0.0
+    for j in range(NODES):
+        yn = gy + np.rint((oy + (j - 1.0) * dx - gy) / step) * step
+        for q in range(NODES):
+            xn = gx + np.rint((ox + (q - 1.0) * dx - gx) / step) * step
+            cx, cy, bx, by = direct_basis(xn, yn, f, a)
+            if j == 0 and q == 0:
+                first = cx
+            else:
+                g[entry, j, q, 0] = cx
+            g[entry, j, q, 1] = cy
+            g[entry, j, q, 2] = bx
+            g[entry, j, q, 3] = by
+    g[entry, 0, 0, 0] = first
+
+
 @nb.njit(inline="always", cache=True)
 def grid_basis(x, y, f, a, g, i):
     """(v_c, v_b) at one point by cubic interpolation, or the direct sum outside the grids."""
@@ -282,55 +334,88 @@ class GridEvaluator(Evaluator):
         config are not available, so it is required)
     cache : use the on-disk cache (key: geometry hash + grid settings)
     progress : optional ``progress(done, total)`` during the precompute
+    lazy : evaluate leaves on first use instead of all of them now (see "Lazy
+        evaluation" above); :meth:`pack` still evaluates every missing leaf, only
+        :meth:`pack_lazy` hands out the partly filled grid. Call :meth:`save` to
+        cache what was filled.
     """
 
     kind = KIND_GRID
 
-    def __init__(self, flow, cfg, *, cache: bool = True, cache_dir=None, progress=None):
+    def __init__(self, flow, cfg, *, cache: bool = True, cache_dir=None, progress=None, lazy: bool = False):
         super().__init__(flow)
         if cfg is None:
             raise ValueError("GridEvaluator needs the config (its [flow] grid settings)")
         self.settings = grid_settings(cfg)
         self.direct = DirectEvaluator(flow)
+        self.progress = progress
         key = hashlib.sha256(json.dumps(
             {"geometry": flow.config_hash, "grid": self.settings, "format": GRID_FORMAT},
             sort_keys=True).encode()).hexdigest()
-        store = ArrayCache("grid", key, cache_dir) if cache else None
-        arrays = store.load("grid") if store is not None else None
-        self.cache_status = store.last_status if store is not None else "disabled"
+        self.store = ArrayCache("grid", key, cache_dir) if cache else None
+        arrays = self.store.load("grid") if self.store is not None else None
+        loaded = arrays is not None
+        self.cache_status = self.store.last_status if self.store is not None else "disabled"
         self.precompute_s = 0.0
+        self._layout = None
         if arrays is None:
-            import time
-
-            t0 = time.perf_counter()
-            arrays = self._precompute(progress)
-            self.precompute_s = time.perf_counter() - t0
-            if store is not None:
-                store.store("grid", arrays)
+            layout = self.layout()
+            arrays = {"values": np.full((int(layout["counts"].sum()), NODES, NODES, 4), np.nan),
+                      "tables": layout["tables"], "head": layout["head"], "counts": layout["counts"]}
         self.values = arrays["values"]
         self.tables = arrays["tables"]
         self.head = arrays["head"]
         self.counts = arrays["counts"]
-        self.f = np.r_[self.direct.f, self.head]
+        self.f = np.r_[self.direct.f, self.head, float(self.counts[:3].sum())]
+        self._stored = self.n_missing() if loaded else -1  # missing leaves in the cached copy
+        if not lazy:
+            self.complete()
 
-    def _precompute(self, progress) -> dict:
-        layout = build_layout(self.flow.geometry.points, self.settings)
-        nodes = leaf_nodes(layout["leaf_origin"], layout["leaf_dx"]).reshape(-1, 2)
-        n_main = layout["n_main_leaves"] * NODES * NODES
+    def layout(self) -> dict:
+        """The block hierarchy (:func:`build_layout`) of this grid's Stokeslets (computed once)."""
+        if self._layout is None:
+            self._layout = build_layout(self.flow.geometry.points, self.settings)
+        return self._layout
+
+    def n_missing(self) -> int:
+        """Leaves not evaluated yet (0 for a complete grid)."""
+        return int(np.isnan(self.values[:, 0, 0, 0]).sum())
+
+    def complete(self) -> None:
+        """Evaluate every missing leaf (in parallel, each distinct node once) and cache the grid."""
+        missing = np.flatnonzero(np.isnan(self.values[:, 0, 0, 0]))
+        if len(missing):
+            import time
+
+            t0 = time.perf_counter()
+            self._evaluate(missing)
+            self.precompute_s += time.perf_counter() - t0
+        self.save()
+
+    def save(self) -> None:
+        """Cache the grid if leaves were evaluated since it was loaded or last saved."""
+        missing = self.n_missing()
+        if self.store is not None and missing != self._stored:
+            self.store.store("grid", {"values": self.values, "tables": self.tables, "head": self.head,
+                                      "counts": self.counts})
+            self._stored = missing
+
+    def _evaluate(self, leaves: np.ndarray) -> None:
+        layout = self.layout()
+        nodes = leaf_nodes(layout["leaf_origin"][leaves], layout["leaf_dx"][leaves]).reshape(-1, 2)
+        far = np.repeat(leaves >= layout["n_main_leaves"], NODES * NODES)
         head = layout["head"]
         # neighbouring leaves share their halo nodes: evaluate each distinct node once,
         # keyed on the finest lattice of its group (main grid, far grid)
         groups = []
-        for sl, origin, step in ((slice(0, n_main), head[:2], head[2] / (SPLIT1 * SPLIT2)),
-                                 (slice(n_main, len(nodes)), head[7:9], head[9])):
-            keys = np.rint((nodes[sl] - origin) / step).astype(np.int64)
-            uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
-            groups.append((sl, origin + uniq * step, inverse.ravel()))
+        for sel, origin, step in ((~far, head[:2], head[2] / (SPLIT1 * SPLIT2)), (far, head[7:9], head[9])):
+            uniq, inverse = np.unique(node_keys(nodes[sel], origin, step), axis=0, return_inverse=True)
+            groups.append((sel, origin + uniq * step, inverse.ravel()))
         total = sum(len(u) for _, u, _ in groups)
         values = np.empty((len(nodes), 4))
         done = 0
         chunk = 1 << 15
-        for sl, upts, inverse in groups:
+        for sel, upts, inverse in groups:
             uvals = np.empty((len(upts), 4))
             for lo in range(0, len(upts), chunk):
                 hi = min(len(upts), lo + chunk)
@@ -338,19 +423,25 @@ class GridEvaluator(Evaluator):
                 uvals[lo:hi, :2] = v_c
                 uvals[lo:hi, 2:] = v_b
                 done += hi - lo
-                if progress is not None:
-                    progress(done, total)
-            values[sl] = uvals[inverse]
-        return {
-            "values": values.reshape(-1, NODES, NODES, 4),
-            "tables": layout["tables"],
-            "head": layout["head"],
-            "counts": layout["counts"],
-        }
+                if self.progress is not None:
+                    self.progress(done, total)
+            values[sel] = uvals[inverse]
+        self.values[leaves] = values.reshape(-1, NODES, NODES, 4)
 
     @property
     def nbytes(self) -> int:
         return int(self.values.nbytes + self.tables.nbytes)
 
     def pack(self):
+        """The compiled-kernel data of the complete grid (missing leaves are evaluated first)."""
+        if self.n_missing():
+            self.complete()
         return (self.kind, self.f, self.direct.a, self.values, self.tables)
+
+    def pack_lazy(self):
+        """Like :meth:`pack`, but a partly filled grid is handed out as it is, with the kind
+        :data:`KIND_GRID_LAZY`: the kernel evaluates a leaf on first use. Not thread-safe: run
+        the kernel on one thread (:func:`squidflow.fields.single_threaded`)."""
+        if self.n_missing():
+            return (KIND_GRID_LAZY, self.f, self.direct.a, self.values, self.tables)
+        return self.pack()

@@ -653,6 +653,14 @@ def render_run_figures(out_dir: str | Path, cfg=None, flow=None, *, animation: b
     run = load_run(out_dir, cfg)
     grid, convention = run_fields(out_dir, cfg, flow)
     paths: list[Path] = []
+    gif = out_dir / ANIMATION_FILE
+
+    def write_gif():
+        write_bacteria_animation(gif, run, grid, convention=convention, frames=frames,
+                                 dpi=min(dpi, ANIMATION_DPI_MAX))
+
+    # the GIF (a third of the time) is drawn in a forked child while this process draws Figs 4-5
+    child = _fork(write_gif) if animation else None
     for name, build in (("fig4", figure4), ("fig5", figure5)):
         fig = build(run, grid, convention=convention)
         for ext in ("png", "pdf"):
@@ -660,6 +668,27 @@ def render_run_figures(out_dir: str | Path, cfg=None, flow=None, *, animation: b
             fig.savefig(path, dpi=dpi)
             paths.append(path)
     if animation:
-        paths.append(write_bacteria_animation(out_dir / ANIMATION_FILE, run, grid, convention=convention,
-                                              frames=frames, dpi=min(dpi, ANIMATION_DPI_MAX)))
+        if child is None:
+            write_gif()
+        else:
+            child.join()
+            if child.exitcode != 0:
+                raise RuntimeError(f"writing {gif} failed in its child process (exit code {child.exitcode}; "
+                                   f"its traceback is printed above)")
+        paths.append(gif)
     return paths
+
+
+def _fork(target):
+    """``target`` started in a forked child process (Linux), or None where fork is unavailable.
+
+    Only for drawing: the child inherits the drawn data and runs no compiled kernel.
+    """
+    import multiprocessing as mp
+    import sys
+
+    if not sys.platform.startswith("linux") or "fork" not in mp.get_all_start_methods():
+        return None
+    child = mp.get_context("fork").Process(target=target, daemon=True)
+    child.start()
+    return child

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,12 @@ def _save_npz(path: Path, **arrays) -> None:
     tmp.replace(path)
 
 
-def build_evaluator(cfg: Config, flow, verbose: bool = True) -> Evaluator:
-    """The config's velocity evaluator, with a progress bar for the grid precompute (if not cached)."""
+def build_evaluator(cfg: Config, flow, verbose: bool = True, lazy: bool = False) -> Evaluator:
+    """The config's velocity evaluator, with a progress bar for the grid precompute (if not cached).
+
+    ``lazy``: a grid evaluates its leaves on first use (a single run visits a small part of it;
+    docs/performance.md, "Cold start"); call its ``save()`` afterwards to cache them.
+    """
     name = cfg["flow.evaluator"]
     if name != "grid":
         return make_evaluator(name, flow, cfg)
@@ -34,10 +39,17 @@ def build_evaluator(cfg: Config, flow, verbose: bool = True) -> Evaluator:
             pbar, _ = bar(total, "grid precompute", "nodes", verbose)
         pbar.update(done - pbar.n)
 
-    ev = make_evaluator(name, flow, cfg, progress=progress)
+    ev = make_evaluator(name, flow, cfg, progress=progress, lazy=lazy)
     if pbar is not None:
         pbar.close()
     return ev
+
+
+def _figure_fields(out_dir: Path, cfg: Config, flow) -> None:
+    """Sample (or reuse) the run's figure grid, ``run_fields.npz``."""
+    from ..figures.transport import run_fields
+
+    run_fields(out_dir, cfg, flow)
 
 
 def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool = True) -> dict:
@@ -51,19 +63,31 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
     t0 = time.perf_counter()
     with stage(f"flow for preset {cfg.preset!r} (geometry, factorisation, caches)", verbose):
         flow = build_flow(cfg)
-    evaluator = build_evaluator(cfg, flow, verbose)
+    evaluator = build_evaluator(cfg, flow, verbose, lazy=True)
     setup_s = time.perf_counter() - t0
     n = cfg["transport.n_bacteria"]
 
-    pbar, cb = bar(n, "nominal run", "bacteria", verbose)
-    with pbar:
-        res = simulate(cfg, flow=flow, evaluator=evaluator, progress=cb)
-    fig_cycles = cfg["transport.figure_cycles"]
-    t1 = time.perf_counter()
-    with stage(f"trajectories for the figures ({fig_cycles:g} cycles, breathing and steady)", verbose):
-        fig = simulate(cfg, flow=flow, evaluator=evaluator, cycles=fig_cycles)
-        steady = simulate(cfg, flow=flow, evaluator=evaluator, cycles=fig_cycles, steady=True)
-    figure_runs_s = time.perf_counter() - t1
+    # the figure grid (two exact sums on figures.grid_nx x grid_ny points, a kernel that releases
+    # the GIL) is sampled in a thread while the integrator compiles and runs (docs/performance.md)
+    pool = ThreadPoolExecutor(1) if figures else None
+    fields = pool.submit(_figure_fields, out_dir, cfg, flow) if pool is not None else None
+    try:
+        pbar, cb = bar(n, "nominal run", "bacteria", verbose)
+        with pbar:
+            res = simulate(cfg, flow=flow, evaluator=evaluator, progress=cb)
+        fig_cycles = cfg["transport.figure_cycles"]
+        t1 = time.perf_counter()
+        with stage(f"trajectories for the figures ({fig_cycles:g} cycles, breathing and steady)", verbose):
+            fig = simulate(cfg, flow=flow, evaluator=evaluator, cycles=fig_cycles)
+            steady = simulate(cfg, flow=flow, evaluator=evaluator, cycles=fig_cycles, steady=True)
+        figure_runs_s = time.perf_counter() - t1
+        if fields is not None:
+            fields.result()  # run_fields.npz is written (raises the thread's error, if any)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True)
+    if hasattr(evaluator, "save"):
+        evaluator.save()  # the leaves the runs evaluated, for the next run
 
     metrics = res.metrics_dict()
     metrics["preset"] = cfg.preset

@@ -51,9 +51,12 @@ def velocity_at(x, y, sources, forces, eps, blob):
     return ux, uy
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(parallel=True, nogil=True, cache=True)
 def velocity_sum(targets, sources, forces, eps, blob):
-    """(M, 2) velocities at ``targets`` from Stokeslets ``forces`` at ``sources``."""
+    """(M, 2) velocities at ``targets`` from Stokeslets ``forces`` at ``sources``.
+
+    Releases the GIL: ``squidflow run`` samples its figure grid in a thread while the
+    integrator compiles."""
     m = targets.shape[0]
     out = np.empty((m, 2))
     for j in nb.prange(m):

@@ -19,7 +19,7 @@ from .. import metrics as M
 from ..cavity import breathing
 from ..cavity.flow import CavityFlow, build_flow
 from ..config import Config
-from ..fields import make_evaluator
+from ..fields import make_evaluator, single_threaded
 from . import integrator as I
 
 __all__ = ["PARAMETERS", "TransportError", "TransportResult", "horizon", "simulate", "start_positions",
@@ -160,8 +160,11 @@ def check_starts(flow: CavityFlow, starts: np.ndarray, contact_radius: float) ->
                          f"appendage (distance {d[b]:.2f} µm < R + R_p = {contact_radius:g} µm)")
 
 
-def kernel_setup(cfg: Config, flow: CavityFlow, evaluator=None):
+def kernel_setup(cfg: Config, flow: CavityFlow, evaluator=None, lazy: bool = False):
     """Settings and packed evaluator data shared by :func:`simulate` and the batch API.
+
+    ``lazy``: hand out a lazily filled grid as it is (the caller runs its kernel on one
+    thread, :func:`squidflow.fields.single_threaded`); otherwise it is completed first.
 
     Returns (transport section, metrics section, evaluator pack, contact radius
     R + R_p, zone radius R + margin, (4, 2) appendage centres).
@@ -172,7 +175,8 @@ def kernel_setup(cfg: Config, flow: CavityFlow, evaluator=None):
                          f"({tr['x_start_max']})")
     ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
     R = flow.geometry.radius
-    return (tr, met, ev.pack(), R + tr["particle_radius"], R + met["zone_margin"],
+    pack = ev.pack_lazy() if lazy and hasattr(ev, "pack_lazy") else ev.pack()
+    return (tr, met, pack, R + tr["particle_radius"], R + met["zone_margin"],
             np.ascontiguousarray(flow.geometry.centres))
 
 
@@ -220,7 +224,7 @@ def simulate(
     p = validate_params(cfg, params)
     if flow is None:
         flow = build_flow(cfg)
-    tr, met, (kind, f, a, g, i), contact_r, zone_r, centres = kernel_setup(cfg, flow, evaluator)
+    tr, met, (kind, f, a, g, i), contact_r, zone_r, centres = kernel_setup(cfg, flow, evaluator, lazy=True)
     starts = start_positions(cfg, p["Y0"])
     check_starts(flow, starts, contact_r)
     T = horizon(cfg, p["omega"], cycles)
@@ -245,22 +249,23 @@ def simulate(
     t1 = time.perf_counter()
     bad = -1
     track = met["method"] == "continuous"  # zone crossings are only needed for continuous metrics
-    if tr["integration"] == "coupled":
-        _, _, _, bad = I.integrate_coupled(
-            starts, p["U_B"], p["U_C"], w, T, centres, contact_r, tr["contact_k"], zone_r,
-            tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_out, res_f, res_i,
-            track)
-    else:
-        params_arr = np.tile([p["U_B"], p["U_C"], w, T], (n, 1))
-        # groups of bacteria for the progress display; results do not depend on the split
-        step = n if progress is None else max(1, min(n, 10))
-        for lo in range(0, n, step):
-            sl = slice(lo, min(n, lo + step))
-            I.integrate_tasks(starts[sl], params_arr[sl], centres, contact_r, tr["contact_k"], zone_r,
-                              tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, True,
-                              pos[sl], ev_out[sl], res_f[sl], res_i[sl], track)
-            if progress is not None:
-                progress(sl.stop, n)
+    with single_threaded(kind):  # a lazily filled grid is written by the kernel
+        if tr["integration"] == "coupled":
+            _, _, _, bad = I.integrate_coupled(
+                starts, p["U_B"], p["U_C"], w, T, centres, contact_r, tr["contact_k"], zone_r,
+                tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, pos, ev_out, res_f, res_i,
+                track)
+        else:
+            params_arr = np.tile([p["U_B"], p["U_C"], w, T], (n, 1))
+            # groups of bacteria for the progress display; results do not depend on the split
+            step = n if progress is None else max(1, min(n, 10))
+            for lo in range(0, n, step):
+                sl = slice(lo, min(n, lo + step))
+                I.integrate_tasks(starts[sl], params_arr[sl], centres, contact_r, tr["contact_k"], zone_r,
+                                  tr["rtol"], tr["atol"], tr["max_steps"], kind, f, a, g, i, sample_t, True,
+                                  pos[sl], ev_out[sl], res_f[sl], res_i[sl], track)
+                if progress is not None:
+                    progress(sl.stop, n)
     _raise_on_failure(starts, res_f, res_i, bad)
 
     inv = np.empty(m, dtype=np.int64)
