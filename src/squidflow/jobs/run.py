@@ -13,7 +13,7 @@ from ..cavity import build_flow
 from ..config import Config
 from ..fields import Evaluator, make_evaluator
 from ..progress import bar, stage
-from ..transport import simulate
+from ..transport import simulate, warm
 
 
 def _save_npz(path: Path, **arrays) -> None:
@@ -61,9 +61,15 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg.write(out_dir)
     t0 = time.perf_counter()
-    with stage(f"flow for preset {cfg.preset!r} (geometry, factorisation, caches)", verbose):
-        flow = build_flow(cfg)
-    evaluator = build_evaluator(cfg, flow, verbose, lazy=True)
+    # an empty numba cache: a second process compiles the integrator while this one builds the flow
+    compiling = warm.start(cfg)
+    try:
+        with stage(f"flow for preset {cfg.preset!r} (geometry, factorisation, caches)", verbose):
+            flow = build_flow(cfg)
+        evaluator = build_evaluator(cfg, flow, verbose, lazy=True)
+    except BaseException:
+        warm.cancel(compiling)
+        raise
     setup_s = time.perf_counter() - t0
     n = cfg["transport.n_bacteria"]
 
@@ -72,6 +78,9 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
     pool = ThreadPoolExecutor(1) if figures else None
     fields = pool.submit(_figure_fields, out_dir, cfg, flow) if pool is not None else None
     try:
+        if compiling is not None:
+            with stage("compiling the integrator (in a second process)", verbose):
+                warm.wait(compiling)
         pbar, cb = bar(n, "nominal run", "bacteria", verbose)
         with pbar:
             res = simulate(cfg, flow=flow, evaluator=evaluator, progress=cb)
