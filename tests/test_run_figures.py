@@ -203,3 +203,20 @@ def test_cli_bad_set_exits_2(tmp_path, capsys, bad):
     assert cli.main(["run", "--set", bad, "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "error" in err and not (out / "metrics.json").exists()
+
+
+def test_a_failing_animation_child_is_reported(tiny_run, tmp_path, monkeypatch):
+    """The GIF is drawn in a forked child (Linux); its failure must reach the caller."""
+    _, src, _ = tiny_run
+    out = tmp_path / "copy"
+    shutil.copytree(src, out)
+    (out / ft.ANIMATION_FILE).unlink()
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("drawing failed")
+
+    monkeypatch.setattr(ft, "write_bacteria_animation", broken)
+    with pytest.raises(RuntimeError, match=r"bacteria_cycle.gif|drawing failed"):
+        ft.render_run_figures(out)
+    assert not (out / ft.ANIMATION_FILE).exists()
+    assert (out / "fig4.png").is_file() and (out / "fig5.pdf").is_file()

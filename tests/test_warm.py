@@ -13,15 +13,28 @@ from squidflow.transport import simulate, warm
 
 
 @pytest.mark.parametrize("preset,kernel", [("paper", "integrate_tasks"), ("published-code", "integrate_coupled")])
-def test_tiny_problem_compiles_the_parents_specialisation(preset, kernel, tmp_path):
+def test_tiny_problem_compiles_the_parents_specialisation(preset, kernel, tmp_path, monkeypatch):
+    """The argument types of the kernel call (what numba specialises on) are the same for the
+    child's tiny problem (rho 2, direct evaluator) and the real runs (lazy and full grid, steady)."""
+    import numba
+
+    real = getattr(I, kernel)
+    seen = []
+
+    def recording(*args):
+        seen.append(tuple(numba.typeof(x) for x in args))
+        return real(*args)
+
+    monkeypatch.setattr(I, kernel, recording)
     cfg = load_config(preset, overrides={"discretisation.rho": 10.0, "transport.n_bacteria": 4})
     assert warm.main([str(cfg.write(tmp_path))]) == 0  # the child's job, here in-process
+    n_tiny = len(seen)
     flow = build_flow(cfg)
     lazy = build_evaluator(cfg, flow, verbose=False, lazy=True)
     simulate(cfg, flow=flow, evaluator=lazy, cycles=0.2)
     simulate(cfg, flow=flow, cycles=0.2, steady=True)
-    # one specialisation: the tiny problem (rho 2, direct evaluator) and the real ones share it
-    assert len(getattr(I, kernel).signatures) == 1
+    assert n_tiny >= 1 and len(seen) > n_tiny
+    assert len(set(seen)) == 1, set(seen)
 
 
 def test_needed_and_the_child_process(tmp_path, monkeypatch):
