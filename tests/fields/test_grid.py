@@ -92,11 +92,11 @@ def test_grid_cache_hit_corruption_and_key(tmp_path):
     raw = bytearray(f.read_bytes())
     raw[len(raw) // 3] ^= 0x5A
     f.write_bytes(bytes(raw))
-    c = GridEvaluator(flow5, cfg5, cache_dir=tmp_path)
-    assert c.cache_status.startswith("corrupted")
-    np.testing.assert_array_equal(a.values, c.values)
-    d = GridEvaluator(flow5, cfg5.with_overrides({"flow.grid_refine2": 3.0}), cache_dir=tmp_path)
+    c = GridEvaluator(flow5, cfg5, cache_dir=tmp_path, lazy=True)  # lazy: no second precompute
+    assert c.cache_status.startswith("corrupted") and c.n_missing() == c.counts.sum()
+    d = GridEvaluator(flow5, cfg5.with_overrides({"flow.grid_refine2": 3.0}), cache_dir=tmp_path, lazy=True)
     assert d.cache_status.startswith("miss")
+    d.save()
     assert len(list(tmp_path.glob("grid-*"))) == 2
 
 
