@@ -336,8 +336,10 @@ class GridEvaluator(Evaluator):
     progress : optional ``progress(done, total)`` during the precompute
     lazy : evaluate leaves on first use instead of all of them now (see "Lazy
         evaluation" above); :meth:`pack` still evaluates every missing leaf, only
-        :meth:`pack_lazy` hands out the partly filled grid. Call :meth:`save` to
-        cache what was filled.
+        :meth:`pack_lazy` hands out the partly filled grid (to :func:`squidflow.simulate`,
+        which then runs its kernel on one thread; do not share a lazy evaluator between
+        Python threads that simulate at the same time). Call :meth:`save` to cache what
+        was filled.
     """
 
     kind = KIND_GRID
