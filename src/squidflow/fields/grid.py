@@ -369,7 +369,9 @@ class GridEvaluator(Evaluator):
         self.head = arrays["head"]
         self.counts = arrays["counts"]
         self.f = np.r_[self.direct.f, self.head, float(self.counts[:3].sum())]
+        self._complete = False
         self._stored = self.n_missing() if loaded else -1  # missing leaves in the cached copy
+        self._complete = self._stored == 0  # once complete, always (no recount at every pack)
         if not lazy:
             self.complete()
 
@@ -381,6 +383,8 @@ class GridEvaluator(Evaluator):
 
     def n_missing(self) -> int:
         """Leaves not evaluated yet (0 for a complete grid)."""
+        if self._complete:
+            return 0
         return int(np.isnan(self.values[:, 0, 0, 0]).sum())
 
     def complete(self) -> None:
@@ -392,6 +396,7 @@ class GridEvaluator(Evaluator):
             t0 = time.perf_counter()
             self._evaluate(missing)
             self.precompute_s += time.perf_counter() - t0
+        self._complete = True
         self.save()
 
     def save(self) -> None:
@@ -436,7 +441,7 @@ class GridEvaluator(Evaluator):
 
     def pack(self):
         """The compiled-kernel data of the complete grid (missing leaves are evaluated first)."""
-        if self.n_missing():
+        if not self._complete:
             self.complete()
         return (self.kind, self.f, self.direct.a, self.values, self.tables)
 
@@ -444,6 +449,6 @@ class GridEvaluator(Evaluator):
         """Like :meth:`pack`, but a partly filled grid is handed out as it is, with the kind
         :data:`KIND_GRID_LAZY`: the kernel evaluates a leaf on first use. Not thread-safe: run
         the kernel on one thread (:func:`squidflow.fields.single_threaded`)."""
-        if self.n_missing():
+        if not self._complete:
             return (KIND_GRID_LAZY, self.f, self.direct.a, self.values, self.tables)
         return self.pack()
