@@ -151,3 +151,25 @@ def test_lazy_fill_of_every_level_and_the_far_grid(cfg10, flow10, grid10):
     want = np.c_[grid10.basis(pts)]
     np.testing.assert_array_equal(out, want)
     assert lazy.n_missing() == lazy.counts.sum() - len(picks)
+
+
+def test_a_partial_grid_never_replaces_a_fuller_cached_one(tmp_path):
+    """A run's partly filled grid, saved after another process cached the complete grid,
+    takes the cached leaves instead of overwriting them."""
+    cfg5 = load_config("paper", overrides={"discretisation.rho": 5.0, "flow.grid_far_margin": 500.0})
+    flow5 = build_flow(cfg5)
+    run = GridEvaluator(flow5, cfg5, cache_dir=tmp_path, lazy=True)
+    kind, f, a, g, i = run.pack_lazy()
+    from squidflow.fields import single_threaded
+    from squidflow.fields.base import _basis_many
+
+    with single_threaded(kind):
+        _basis_many(np.array([[0.0, 300.0]]), kind, f, a, g, i, np.empty((1, 4)))
+    assert 0 < run.n_missing() < run.counts.sum()
+    sweep = GridEvaluator(flow5, cfg5, cache_dir=tmp_path)  # meanwhile: complete, cached
+    assert sweep.n_missing() == 0
+    run.save()
+    assert run.n_missing() == 0
+    np.testing.assert_array_equal(run.values, sweep.values)
+    again = GridEvaluator(flow5, cfg5, cache_dir=tmp_path, lazy=True)
+    assert again.cache_status == "hit" and again.n_missing() == 0

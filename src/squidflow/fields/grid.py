@@ -400,12 +400,24 @@ class GridEvaluator(Evaluator):
         self.save()
 
     def save(self) -> None:
-        """Cache the grid if leaves were evaluated since it was loaded or last saved."""
+        """Cache the grid if leaves were evaluated since it was loaded or last saved.
+
+        Leaves another process cached meanwhile (e.g. a sweep that completed the grid) are
+        merged in first, so a partly filled grid never replaces a fuller one (their values
+        are the same: each leaf is the same exact sums)."""
         missing = self.n_missing()
-        if self.store is not None and missing != self._stored:
-            self.store.store("grid", {"values": self.values, "tables": self.tables, "head": self.head,
-                                      "counts": self.counts})
-            self._stored = missing
+        if self.store is None or missing == self._stored:
+            return
+        if missing:
+            other = self.store.load("grid")
+            if other is not None and other["values"].shape == self.values.shape:
+                take = np.isnan(self.values[:, 0, 0, 0]) & ~np.isnan(other["values"][:, 0, 0, 0])
+                self.values[take] = other["values"][take]
+                missing = self.n_missing()
+                self._complete = missing == 0
+        self.store.store("grid", {"values": self.values, "tables": self.tables, "head": self.head,
+                                  "counts": self.counts})
+        self._stored = missing
 
     def _evaluate(self, leaves: np.ndarray) -> None:
         layout = self.layout()
