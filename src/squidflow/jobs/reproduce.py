@@ -47,6 +47,7 @@ def reproduce_job(cfg: Config, out_dir: Path, *, scale: str = "quick", executor:
     from ..study.sweep import sweep_job
     from .convergence import convergence_job, parse_rhos
     from .flow import flow_job
+    from ..transport import warm
     from .run import build_evaluator, run_job
 
     out = Path(out_dir)
@@ -57,8 +58,15 @@ def reproduce_job(cfg: Config, out_dir: Path, *, scale: str = "quick", executor:
     chunk_size = min(cfg["study.chunk_size"], max(1, n_base * 10 // 8))
     times: dict[str, float] = {}
     t_all = time.perf_counter()
-    flow_info = _timed(times, "flow", lambda: flow_job(cfg, out / "flow"), verbose)
-    metrics = _timed(times, "nominal run", lambda: run_job(cfg, out / "run", verbose=verbose), verbose)
+    # an empty numba cache: a second process compiles the run's integrator during the flow job
+    compiling = warm.start(cfg)
+    try:
+        flow_info = _timed(times, "flow", lambda: flow_job(cfg, out / "flow"), verbose)
+    except BaseException:
+        warm.cancel(compiling)
+        raise
+    metrics = _timed(times, "nominal run", lambda: run_job(cfg, out / "run", verbose=verbose, compiling=compiling),
+                     verbose)
     conv = _timed(times, "convergence", lambda: convergence_job(cfg, out / "convergence", rhos=parse_rhos(None)),
                   verbose)
     sweep_dir = out / "sweep"

@@ -52,17 +52,21 @@ def _figure_fields(out_dir: Path, cfg: Config, flow) -> None:
     run_fields(out_dir, cfg, flow)
 
 
-def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool = True) -> dict:
+def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool = True,
+            compiling=None) -> dict:
     """Nominal run for ``cfg``: writes metrics.json, trajectories.npz, config.toml and Figs 4–5.
 
-    Returns the metrics dict written to ``metrics.json``.
+    ``compiling``: the handle of a :func:`squidflow.transport.warm.start` the caller began
+    earlier (``reproduce`` starts it before the flow job); otherwise one is started here if
+    the integrator is not compiled yet. Returns the metrics dict written to ``metrics.json``.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg.write(out_dir)
     t0 = time.perf_counter()
     # an empty numba cache: a second process compiles the integrator while this one builds the flow
-    compiling = warm.start(cfg)
+    if compiling is None:
+        compiling = warm.start(cfg)
     try:
         with stage(f"flow for preset {cfg.preset!r} (geometry, factorisation, caches)", verbose):
             flow = build_flow(cfg)
