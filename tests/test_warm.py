@@ -13,9 +13,9 @@ from squidflow.transport import simulate, warm
 
 
 @pytest.mark.parametrize("preset,kernel", [("paper", "integrate_tasks"), ("published-code", "integrate_coupled")])
-def test_tiny_problem_compiles_the_parents_specialisation(preset, kernel, tmp_path, monkeypatch):
-    """The argument types of the kernel call (what numba specialises on) are the same for the
-    child's tiny problem (rho 2, direct evaluator) and the real runs (lazy and full grid, steady)."""
+def test_the_child_compiles_the_parents_specialisation(preset, kernel, tmp_path, monkeypatch):
+    """warm.signature (what the child compiles) equals the argument types of the real kernel
+    calls: lazy and full grid, breathing and steady."""
     import numba
 
     real = getattr(I, kernel)
@@ -27,14 +27,18 @@ def test_tiny_problem_compiles_the_parents_specialisation(preset, kernel, tmp_pa
 
     monkeypatch.setattr(I, kernel, recording)
     cfg = load_config(preset, overrides={"discretisation.rho": 10.0, "transport.n_bacteria": 4})
-    assert warm.main([str(cfg.write(tmp_path))]) == 0  # the child's job, here in-process
-    n_tiny = len(seen)
     flow = build_flow(cfg)
     lazy = build_evaluator(cfg, flow, verbose=False, lazy=True)
     simulate(cfg, flow=flow, evaluator=lazy, cycles=0.2)
     simulate(cfg, flow=flow, cycles=0.2, steady=True)
-    assert n_tiny >= 1 and len(seen) > n_tiny
-    assert len(set(seen)) == 1, set(seen)
+    assert len(seen) >= 2
+    assert set(seen) == {warm.signature(cfg)}
+    monkeypatch.undo()
+    assert warm.main([str(cfg.write(tmp_path))]) == 0  # the child's job, here in-process
+    assert any(sig[:len(warm.signature(cfg))] == warm.signature(cfg) for sig in real.signatures)
+    n = len(real.signatures)
+    simulate(cfg, flow=flow, cycles=0.2)  # dispatches to what the child compiled: no new one
+    assert len(real.signatures) == n
 
 
 def test_needed_and_the_child_process(tmp_path, monkeypatch):

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib import animation as mpl_animation
+from PIL import Image
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
@@ -600,7 +601,7 @@ def write_bacteria_animation(path: str | Path, run: RunData, grid: FieldGrid, *,
     strip.set_xlabel("t (s)")
     strip.set_ylabel("a(t)")
 
-    def draw(k: int):
+    def update(k: int) -> None:
         j = idx[k]
         t = float(run.fig_times[j])
         a = float(breathing.amplitude(t, p["omega"], convention))
@@ -611,11 +612,31 @@ def write_bacteria_animation(path: str | Path, run: RunData, grid: FieldGrid, *,
         marker.set_data([t], [a])
         title.set_text(f"preset {run.preset or '?'}: t = {t:.3f} s of one cycle T = {T:.3g} s, a(t) = {a:.2f}; "
                        f"{len(pos)} bacteria")
-        return mesh, tails, dots, marker, title
 
-    anim = mpl_animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    # Blitted frames: the axes, ticks, labels, colour bar and a(t) curve are drawn once; each
+    # frame restores them and draws, in z-order as a full draw would, the speed image and every
+    # artist that lies over it (zones, walls, appendages, paths, dots, spines), the title and
+    # the a(t) marker. Drawing every tick label again per frame was 70 % of the GIF's time.
+    moving = [mesh, *ax.lines, *ax.patches, *ax.collections, *ax.spines.values()]
+    for artist in (*moving, title, marker):
+        artist.set_animated(True)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    order = sorted(moving, key=lambda artist: artist.get_zorder())  # stable, as Axes.draw sorts
+    frames = []
+    for k in range(len(idx)):
+        update(k)
+        canvas.restore_region(background)
+        for artist in order:
+            ax.draw_artist(artist)
+        ax.draw_artist(title)
+        strip.draw_artist(marker)
+        im = Image.fromarray(np.asarray(canvas.buffer_rgba()).copy(), "RGBA")
+        # as matplotlib's PillowWriter: opaque frames as RGB, which quantise better for GIF
+        frames.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
     path = Path(path)
-    anim.save(path, writer=mpl_animation.PillowWriter(fps=fps), dpi=dpi)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return path
 
 

@@ -4,11 +4,10 @@ With an empty numba cache, compiling the integrator is the largest single cost o
 ``squidflow run`` (~15 s on one core, docs/performance.md "Cold start").  Numba compiles on one
 thread under a process-wide lock, so it cannot overlap other compilations in the same process;
 a second process can.  :func:`start` launches ``python -m squidflow.transport.warm CONFIG``,
-which runs :func:`squidflow.simulate` for the same config on a tiny geometry (ρ = 2, two
-bacteria, the direct evaluator, a few milliseconds of flow): the same kernel with the same
-argument types, so numba compiles it and writes it to the shared on-disk cache.  Meanwhile the
-parent builds the flow; before its first simulation it calls :func:`wait`, and numba loads the
-kernel from the cache.  Nothing is shared but the cache: if the child fails or is slow to start,
+which compiles the config's kernel for :func:`signature` (the argument types
+:func:`squidflow.simulate` passes it; tested against a recorded call) and numba writes it to
+the shared on-disk cache.  Meanwhile the parent builds the flow; before its first simulation
+it calls :func:`wait`, and numba loads the kernel from the cache.  Nothing is shared but the cache: if the child fails or is slow to start,
 the parent compiles as it would have (only the time is lost), and results cannot differ.
 
 Nothing is started when the kernel is already compiled in this process or its cache index
@@ -23,9 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: Overrides that make the child's problem tiny without changing any argument type.
-TINY = {"discretisation.rho": 2.0, "transport.n_bacteria": 2, "flow.evaluator": "direct"}
-
+import numpy as np
 
 def _kernel(cfg):
     from . import integrator as I
@@ -85,14 +82,35 @@ def _remove(folder: Path) -> None:
     shutil.rmtree(folder, ignore_errors=True)
 
 
-def main(argv: list[str]) -> int:
-    from ..cavity import build_flow
-    from ..config import load_config
-    from .run import simulate
+def signature(cfg) -> tuple:
+    """The numba argument types of the kernel call in :func:`squidflow.simulate` for ``cfg``
+    (arrays of the same dtype, dimension and layout; the same Python scalar kinds)."""
+    from numba import typeof
 
-    cfg = load_config(config_file=argv[0]).with_overrides(TINY)
-    flow = build_flow(cfg, cache=False)
-    simulate(cfg, flow=flow, cycles=0.01)
+    v2, v3, m2 = np.zeros((1, 2)), np.zeros((1, 1, 2)), np.zeros((1, 2))
+    r, n, kind = 1.0, int(cfg["transport.max_steps"]), 1  # floats, the step budget, the evaluator kind
+    pack = (kind, np.zeros(1), np.zeros((1, 6)), np.zeros((1, 1, 1, 4)), np.zeros((1, 1), dtype=np.int64))
+    track = cfg["metrics.method"] == "continuous"
+    out = (np.zeros(1), v3, m2, np.zeros((1, 3)), np.zeros((1, 6), dtype=np.int64))
+    if cfg["transport.integration"] == "coupled":
+        args = (v2, r, r, r, r, np.zeros((4, 2)), r, r, r, r, r, n, *pack, *out, track)
+    else:
+        args = (v2, np.zeros((1, 4)), np.zeros((4, 2)), r, r, r, r, r, n, *pack, out[0], True, *out[1:], track)
+    return tuple(typeof(x) for x in args)
+
+
+def main(argv: list[str]) -> int:
+    import inspect
+
+    from numba import types
+
+    from ..config import load_config
+
+    cfg = load_config(config_file=argv[0])
+    kernel, sig = _kernel(cfg), signature(cfg)
+    # arguments the call leaves at their defaults are typed as omitted
+    rest = list(inspect.signature(kernel.py_func).parameters.values())[len(sig):]
+    kernel.compile(sig + tuple(types.Omitted(p.default) for p in rest))
     return 0
 
 
