@@ -18,7 +18,7 @@ and records every numba compilation with numba's event API: where the time goes.
 
 Usage::
 
-    python benchmarks/bench_cold_start.py [--preset paper] [--breakdown] [--json out.json]
+    python benchmarks/bench_cold_start.py [--preset paper] [--repeats 5] [--breakdown] [--json out.json]
     python benchmarks/bench_cold_start.py --compile
 
 The machine may be shared: the CPU seconds (user + system) are less sensitive
@@ -178,6 +178,8 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
     ap.add_argument("--compile", action="store_true",
                     help="only time the compilation of the main kernels (CPU s, empty numba cache) and exit")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="cold runs, each with fresh caches (the median decides the target)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     if args.compile:
@@ -193,9 +195,13 @@ def main(argv=None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="squidflow-cold-"))
     report: dict = {"preset": args.preset, "cpus": os.cpu_count()}
     try:
-        env = fresh_env(tmp / "caches")
-        cmd = [str(exe), "run", "--preset", args.preset, "--out", str(tmp / "run")]
-        report["cold"] = timed(cmd, env)
+        colds = []
+        for k in range(max(1, args.repeats)):  # each cold run gets its own empty caches
+            env = fresh_env(tmp / f"caches{k}")
+            cmd = [str(exe), "run", "--preset", args.preset, "--out", str(tmp / "run")]
+            colds.append(timed(cmd, env))
+        report["cold"] = sorted(colds, key=lambda c: c["wall_s"])[(len(colds) - 1) // 2]  # the median run
+        report["cold_walls_s"] = [c["wall_s"] for c in colds]
         metrics = json.loads((tmp / "run" / "metrics.json").read_text())
         ref_path = ROOT / "docs" / "results" / args.preset / "run" / "metrics.json"
         if ref_path.is_file():
@@ -217,6 +223,10 @@ def main(argv=None) -> int:
             shutil.rmtree(tmp, ignore_errors=True)
 
     c = report["cold"]
+    if len(report["cold_walls_s"]) > 1:
+        w = sorted(report["cold_walls_s"])
+        print(f"{len(w)} cold runs, wall s: {', '.join(f'{x:.1f}' for x in report['cold_walls_s'])} "
+              f"(min {w[0]:.1f}, median {c['wall_s']:.1f}, max {w[-1]:.1f}); the median run:")
     print(f"cold `squidflow run --preset {args.preset}` (every cache empty): wall {c['wall_s']:.1f} s, "
           f"CPU {c.get('cpu_s', float('nan')):.1f} s, peak memory {c.get('max_rss_mb', float('nan')):.0f} MB "
           f"(load average {c['load_before']:.1f} -> {c['load_after']:.1f} on {report['cpus']} CPUs)")
