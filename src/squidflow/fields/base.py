@@ -45,6 +45,14 @@ class Evaluator:
     def pack(self) -> tuple:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def pack_lazy(self) -> tuple:
+        """:meth:`pack`, or data the kernel may complete as it runs (the lazy grid); the caller
+        then runs its kernel under :func:`single_threaded`."""
+        return self.pack()
+
+    def save(self) -> None:
+        """Cache what a run evaluated (the lazy grid); nothing for other evaluators."""
+
     def basis(self, points) -> tuple[np.ndarray, np.ndarray]:
         """(v_c, v_b) at (M, 2) points through the compiled path."""
         pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))

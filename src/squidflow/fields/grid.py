@@ -169,11 +169,6 @@ def build_layout(points: np.ndarray, settings: dict) -> dict:
     }
 
 
-def node_keys(nodes: np.ndarray, origin: np.ndarray, step: float) -> np.ndarray:
-    """Integer lattice keys of node coordinates (the precompute and :func:`fill_leaf` share them)."""
-    return np.rint((nodes - origin) / step).astype(np.int64)
-
-
 def leaf_nodes(origin: np.ndarray, dx: np.ndarray) -> np.ndarray:
     """(n_leaves, NODES, NODES, 2) node coordinates (index [j, i] = y, x)."""
     k = np.arange(NODES) - 1.0
@@ -369,9 +364,9 @@ class GridEvaluator(Evaluator):
         self.head = arrays["head"]
         self.counts = arrays["counts"]
         self.f = np.r_[self.direct.f, self.head, float(self.counts[:3].sum())]
-        self._complete = False
-        self._stored = self.n_missing() if loaded else -1  # missing leaves in the cached copy
-        self._complete = self._stored == 0  # once complete, always (no recount at every pack)
+        missing = int(np.isnan(self.values[:, 0, 0, 0]).sum())
+        self._complete = missing == 0  # once complete, always (no recount at every pack)
+        self._stored = missing if loaded else -1  # missing leaves in the cached copy
         if not lazy:
             self.complete()
 
@@ -428,7 +423,8 @@ class GridEvaluator(Evaluator):
         # keyed on the finest lattice of its group (main grid, far grid)
         groups = []
         for sel, origin, step in ((~far, head[:2], head[2] / (SPLIT1 * SPLIT2)), (far, head[7:9], head[9])):
-            uniq, inverse = np.unique(node_keys(nodes[sel], origin, step), axis=0, return_inverse=True)
+            keys = np.rint((nodes[sel] - origin) / step).astype(np.int64)  # as fill_leaf rounds them
+            uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
             groups.append((sel, origin + uniq * step, inverse.ravel()))
         total = sum(len(u) for _, u, _ in groups)
         values = np.empty((len(nodes), 4))

@@ -99,8 +99,7 @@ def run_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool =
     finally:
         if pool is not None:
             pool.shutdown(wait=True)
-    if hasattr(evaluator, "save"):
-        evaluator.save()  # the leaves the runs evaluated, for the next run
+    evaluator.save()  # the grid leaves the runs evaluated, for the next run
 
     metrics = res.metrics_dict()
     metrics["preset"] = cfg.preset

@@ -175,7 +175,7 @@ def kernel_setup(cfg: Config, flow: CavityFlow, evaluator=None, lazy: bool = Fal
                          f"({tr['x_start_max']})")
     ev = evaluator if evaluator is not None else make_evaluator(cfg["flow.evaluator"], flow, cfg)
     R = flow.geometry.radius
-    pack = ev.pack_lazy() if lazy and hasattr(ev, "pack_lazy") else ev.pack()
+    pack = ev.pack_lazy() if lazy else ev.pack()
     return (tr, met, pack, R + tr["particle_radius"], R + met["zone_margin"],
             np.ascontiguousarray(flow.geometry.centres))
 
