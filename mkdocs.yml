@@ -130,8 +130,10 @@ nav:
           - squidflow.config: reference/config.md
           - squidflow.mrs: reference/mrs.md
           - squidflow.mrs3d: reference/mrs3d.md
+          - squidflow.flow3d: reference/flow3d.md
           - squidflow.fields: reference/fields.md
           - squidflow.transport: reference/transport.md
+          - squidflow.transport3d: reference/transport3d.md
           - squidflow.study: reference/study.md
   - Development:
       - Architecture: architecture.md

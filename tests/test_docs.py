@@ -33,8 +33,8 @@ DOCS = ROOT / "docs"
 PAPER_TOML = ROOT / "src" / "squidflow" / "presets" / "paper.toml"
 
 #: The packages of the API reference (docs/reference/), each documented through its __all__.
-PACKAGES = ("squidflow", "squidflow.config", "squidflow.mrs", "squidflow.mrs3d", "squidflow.fields",
-            "squidflow.transport", "squidflow.study")
+PACKAGES = ("squidflow", "squidflow.config", "squidflow.mrs", "squidflow.mrs3d", "squidflow.flow3d", "squidflow.fields",
+            "squidflow.transport", "squidflow.transport3d", "squidflow.study")
 
 
 # --------------------------------------------------------------------------- the site

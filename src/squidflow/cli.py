@@ -35,6 +35,8 @@ COMMANDS = {
               "ParaView (docs/formats.md)",
     "depth": "the flow and the metrics against the cavity's depth (MODEL.md §14): depth.json/.csv/.png and Fig 3 "
              "at each depth",
+    "bacteria3d": "tau_tot and tau_max of the bacteria in the 3D cavity against the 2D Stokes and Brinkman models "
+                  "at each depth, and a Morris screening in the three (docs/3d.md): bacteria3d.json, index.md",
     "compare3d": "the 3D cavity between two plates against the 2D Stokes and depth-averaged (Brinkman) models at "
                  "each depth (MODEL.md §14-§15): compare3d.json/.csv, index.md, difference maps and profiles",
     "geometry": "a geometry file: check (validate it and print its parts, Stokeslets, fluid area and inflow), "
@@ -95,6 +97,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-unknowns", type=int, default=30_000,
                    help="coarsen the 3D spacing (x 1.125 per step) until the cavity has fewer unknowns (default 30000)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p = sub.add_parser("bacteria3d", help=COMMANDS["bacteria3d"], description=COMMANDS["bacteria3d"] + " (docs/3d.md)")
+    _add_config_args(p, "results/bacteria3d")
+    p.add_argument("--depths", type=float, nargs="+", default=[100.0, 200.0, 400.0], metavar="H",
+                   help="depths in µm (default: 100 200 400)")
+    p.add_argument("--morris-depth", type=float, default=None, metavar="H",
+                   help="also a Morris screening of the four parameters at this depth in the three models")
+    p.add_argument("--morris-r", type=int, default=10, metavar="R", help="Morris trajectories (default 10)")
+    p.add_argument("--max-unknowns", type=int, default=30_000,
+                   help="coarsen the 3D spacing as compare3d does (default 30000)")
     p = sub.add_parser("check", help=COMMANDS["check"], description=COMMANDS["check"])
     p.add_argument("which", choices=("tolerance", "evaluator", "motile", "roundoff", "all"),
                    help="tolerance: the 100x check; evaluator: the three grid gates; motile: the gradient gate "
@@ -336,6 +347,12 @@ def main(argv: list[str] | None = None) -> int:
             compare3d_job(cfg, out, depths=args.depths, grid_spacing=args.grid_spacing, margin=args.margin,
                           max_unknowns=args.max_unknowns, figures=not args.no_figures)
             _print_paths([out / "index.md", out / "compare3d.json", out / "compare3d.csv"])
+        elif args.command == "bacteria3d":
+            from .jobs.bacteria3d import bacteria3d_job
+
+            bacteria3d_job(cfg, out, depths=args.depths, morris_depth=args.morris_depth, morris_r=args.morris_r,
+                           max_unknowns=args.max_unknowns)
+            _print_paths([out / "index.md", out / "bacteria3d.json"])
         elif args.command == "check":
             from .jobs.check import check_job
 

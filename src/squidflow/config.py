@@ -264,6 +264,8 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "grid_spacing": _f(0.1, 1000.0, lo_open=True, unit=_UM, ref=""),
         "grid_nz": _i(4, 401, unit="levels", ref=""),
         "grid_margin": _f(0.0, 1e4, unit=_UM, ref=""),
+        "grid_sum": _choice("cells", "direct", ref=""),
+        "grid_near": _f(0.5, 1000.0, unit="force spacings", ref=""),
     },
     "transport": {
         "n_bacteria": _i(1, 100000),

@@ -58,12 +58,23 @@ def test_grid_passes_its_gate_on_the_slot(slot):
     print("gate", gate)
     assert gate["passed"]
     assert max(gate["v_c"]["p99"], gate["v_b"]["p99"]) <= 5e-3
-    # the grid reproduces the direct sum at its nodes (interpolation, not smoothing)
-    node = grid.origin + grid.step * np.array([40, 12, 4])
-    c, b = flow.basis_velocity(node[None])
-    gc, gb = grid.basis_velocity(node[None])
+    # the grid reproduces its nodes' sum (the cell sum, transport3d.grid_sum) at its nodes (interpolation, not
+    # smoothing); that sum is the direct one to 1 % of the largest speed at grid_near = 3 (measured 0.10 %, 0.60 %
+    # for v_c, v_b: the thin slot's plate forces cancel, so their expansion's error shows) and to 0.05 % at 6
+    # (measured 0.0038 %, 0.024 %); the gate above compares with the direct sum, so it includes this error
+    assert cfg["transport3d.grid_sum"] == "cells"
+    idx = np.random.default_rng(2).integers(0, np.array(grid.shape[::-1]), (200, 3))  # (ix, iy, iz)
+    nodes = grid.origin + grid.step * idx
+    c, b = flow.basis_velocity(nodes, near=cfg["transport3d.grid_near"])
+    gc, gb = grid.basis_velocity(nodes)
     np.testing.assert_allclose(gc, c, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(gb, b, rtol=1e-12, atol=1e-12)
+    dc, db = flow.basis_velocity(nodes)
+    for near, bound in ((cfg["transport3d.grid_near"], 1e-2), (6.0, 5e-4)):
+        c, b = flow.basis_velocity(nodes, near=near)
+        err = [np.abs(c - dc).max() / np.abs(dc).max(), np.abs(b - db).max() / np.abs(db).max()]
+        print(f"cell sum (near = {near:g}) against the direct sum at 200 nodes (v_c, v_b):", err)
+        assert max(err) <= bound
 
 
 def test_tricubic_reproduces_cubics_and_matches_its_numpy_twin():

@@ -26,6 +26,7 @@ from .. import mrs3d
 from ..cache import ArrayCache
 from ..config import Config
 from ..geometry import build_geometry
+from ..mrs3d.cells import CellSum
 from ..mrs3d.system import Solution, system_matrix
 from . import boundary
 from .surface import CavitySurface, cavity_surface
@@ -52,8 +53,10 @@ def flow3d_key(cfg: Config, cs: CavitySurface, b_c: np.ndarray, b_b: np.ndarray)
     cfg : Config
     cs : CavitySurface
         Its discretised cavity (:func:`build_surface`).
-    b_c, b_b : (N, 3) ndarray
-        The two boundary velocities.
+    b_c : (N, 3) ndarray
+        The boundary velocity of the v_c solve (the cilia slip).
+    b_b : (N, 3) ndarray
+        The boundary velocity of the v_b solve (the inlet profile).
 
     Returns
     -------
@@ -108,8 +111,10 @@ class CavityFlow3D:
         The v_c solve (U_C = 1): ``cilia.velocity(points (M, 3)) -> (M, 3)``.
     inlet : mrs3d.Solution
         The v_b solve (U_B = 1): ``inlet.velocity(points)``.
-    b_c, b_b : (N, 3) ndarray
-        The two boundary velocities.
+    b_c : (N, 3) ndarray
+        The boundary velocity of the v_c solve (the cilia slip).
+    b_b : (N, 3) ndarray
+        The boundary velocity of the v_b solve (the inlet profile).
     convention : str
         The breathing convention.
     key : str
@@ -138,13 +143,17 @@ class CavityFlow3D:
         """h, µm."""
         return self.surface.depth
 
-    def basis_velocity(self, points) -> tuple[np.ndarray, np.ndarray]:
-        """Both basis fields at points by the direct NEAREST sum.
+    def basis_velocity(self, points, *, near: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Both basis fields at points by the direct NEAREST sum, or by the cell sum.
 
         Parameters
         ----------
         points : (M, 3) array_like
             µm.
+        near : float, optional
+            With a value, the cell sum (:class:`squidflow.mrs3d.cells.CellSum`): the force cells
+            within ``near`` of their diameters of a point summed point by point, farther ones by
+            their two-term expansion.  None (default): the direct sum over every quadrature point.
 
         Returns
         -------
@@ -152,7 +161,12 @@ class CavityFlow3D:
             µm/s per µm/s of U_C and of U_B.
         """
         pts = mrs3d.validate.points("points", points, allow_empty=True)
-        return self.cilia.velocity(pts), self.inlet.velocity(pts)
+        if near is None:
+            return self.cilia.velocity(pts), self.inlet.velocity(pts)
+        if not (isinstance(near, (int, float)) and math.isfinite(near) and near > 0):
+            raise ValueError(f"near: got {near!r}; allowed: a positive number of cell diameters")
+        out = CellSum.from_solutions((self.cilia, self.inlet), near).velocity(pts)
+        return out[:, :3], out[:, 3:]
 
     def velocity(self, points, a: float, U_B: float, U_C: float) -> np.ndarray:
         """u = U_C v_c + U_B a v_b at points (one sum with the combined tractions).

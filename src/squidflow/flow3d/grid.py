@@ -97,14 +97,16 @@ def grid_shape(flow: CavityFlow3D, spacing: float, nz: int, margin: float) -> tu
     return int(nz), _axis(lo[1], hi[1], spacing)[1], _axis(lo[0], hi[0], spacing)[1]
 
 
-def grid_key(flow: CavityFlow3D, spacing: float, nz: int, margin: float) -> str:
-    """The cache key of a grid: the flow's key and the grid's spacing, levels and margin."""
-    return hashlib.sha256(f"{flow.key}|grid3d|{spacing!r}|{int(nz)}|{margin!r}".encode()).hexdigest()
+def grid_key(flow: CavityFlow3D, spacing: float, nz: int, margin: float, near: float | None = None) -> str:
+    """The cache key of a grid: the flow's key, the grid's spacing, levels and margin, and how its nodes
+    were summed (``near``: the cell sum's radius in force spacings; None: the direct sum)."""
+    tail = "" if near is None else f"|cells{near!r}"
+    return hashlib.sha256(f"{flow.key}|grid3d|{spacing!r}|{int(nz)}|{margin!r}{tail}".encode()).hexdigest()
 
 
-def build_grid3d(flow: CavityFlow3D, spacing: float, nz: int, margin: float, *, cache: bool = True,
-                 cache_dir: str | Path | None = None) -> Grid3D:
-    """Both basis fields on the grid by the direct sum, cached on disk with the flow's key.
+def build_grid3d(flow: CavityFlow3D, spacing: float, nz: int, margin: float, *, near: float | None = None,
+                 cache: bool = True, cache_dir: str | Path | None = None) -> Grid3D:
+    """Both basis fields on the grid by the direct or the cell sum, cached on disk with the flow's key.
 
     Parameters
     ----------
@@ -115,6 +117,9 @@ def build_grid3d(flow: CavityFlow3D, spacing: float, nz: int, margin: float, *, 
         Levels over [0, h], plates included (≥ 4).
     margin : float
         Extent of the grid beyond the outline's bounding box, µm.
+    near : float, optional
+        The nodes by the cell sum (:class:`squidflow.mrs3d.cells.CellSum`), force cells within
+        ``near`` force spacings of a node summed point by point; None: the direct sum.
     cache : bool
         Use the on-disk cache (:class:`squidflow.cache.ArrayCache`, kind ``"grid3d"``).
     cache_dir : str or Path, optional
@@ -142,7 +147,7 @@ def build_grid3d(flow: CavityFlow3D, spacing: float, nz: int, margin: float, *, 
     step = np.array([spacing, spacing, flow.depth / (nz - 1)])
     X, Y = np.meshgrid(x, y)
     inside = shapely.contains_xy(fluid_region(flow.surface.geometry), X, Y)
-    key = grid_key(flow, spacing, nz, margin)
+    key = grid_key(flow, spacing, nz, margin, near)
     store = ArrayCache("grid3d", key, cache_dir) if cache else None
     arrays = store.load("values") if store is not None else None
     status = store.last_status if store is not None else "disabled"
@@ -152,7 +157,7 @@ def build_grid3d(flow: CavityFlow3D, spacing: float, nz: int, margin: float, *, 
     if arrays is None:
         t0 = time.perf_counter()
         pts = np.concatenate([np.c_[X.ravel(), Y.ravel(), np.full(X.size, zk)] for zk in z])
-        v_c, v_b = flow.basis_velocity(pts)
+        v_c, v_b = flow.basis_velocity(pts, near=near)
         values = np.concatenate([v_c, v_b], axis=1).reshape(nz, ny, nx, 6)
         build_s = time.perf_counter() - t0
         arrays = {"values": values}

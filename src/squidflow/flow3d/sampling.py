@@ -109,10 +109,16 @@ class FieldGrid3D:
 
     Attributes
     ----------
-    x, y, z : (nx,), (ny,), (nz,) ndarray
-        The axes, µm; z from 0 to h, plates included.
-    v_c, v_b : (nz, ny, nx, 3) ndarray
-        µm/s per µm/s of U_C and of U_B.
+    x : (nx,) ndarray
+        The x axis, µm.
+    y : (ny,) ndarray
+        The y axis, µm.
+    z : (nz,) ndarray
+        The levels, µm, from 0 to h (plates included).
+    v_c : (nz, ny, nx, 3) ndarray
+        The cilia field, µm/s per µm/s of U_C.
+    v_b : (nz, ny, nx, 3) ndarray
+        The breathing field, µm/s per µm/s of U_B.
     inside : (ny, nx) ndarray of bool
         The fluid region's mask.
     """
@@ -125,15 +131,55 @@ class FieldGrid3D:
     inside: np.ndarray
 
     def velocity(self, a: float, U_B: float, U_C: float) -> np.ndarray:
-        """(nz, ny, nx, 3) u = U_C v_c + U_B a v_b, µm/s."""
+        """The flow u = U_C v_c + U_B a v_b on the grid.
+
+        Parameters
+        ----------
+        a : float
+            The breathing amplitude a(t) (1 at exhale).
+        U_B : float
+            µm/s.
+        U_C : float
+            µm/s.
+
+        Returns
+        -------
+        (nz, ny, nx, 3) ndarray
+            µm/s.
+        """
         return U_C * self.v_c + U_B * a * self.v_b
 
     def level(self, z: float) -> int:
-        """The index of the level nearest to height z."""
+        """The index of the level nearest to a height.
+
+        Parameters
+        ----------
+        z : float
+            The height, µm.
+
+        Returns
+        -------
+        int
+        """
         return int(np.argmin(np.abs(self.z - z)))
 
     def depth_mean(self, a: float, U_B: float, U_C: float) -> np.ndarray:
-        """(ny, nx, 3) the depth average of u by the trapezoid rule over the levels (the plates' 0 included)."""
+        """The depth average of u by the trapezoid rule over the levels (the plates' 0 included).
+
+        Parameters
+        ----------
+        a : float
+            The breathing amplitude a(t).
+        U_B : float
+            µm/s.
+        U_C : float
+            µm/s.
+
+        Returns
+        -------
+        (ny, nx, 3) ndarray
+            µm/s.
+        """
         return np.trapezoid(self.velocity(a, U_B, U_C), self.z, axis=0) / (self.z[-1] - self.z[0])
 
 

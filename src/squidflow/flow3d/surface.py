@@ -119,7 +119,17 @@ class CavitySurface:
         return len(self.surface.quadrature)
 
     def kind_mask(self, kind: str) -> np.ndarray:
-        """(N,) bool: the force points of the parts of one kind (``wall``, ``inlet``, ``cylinder``, ``plate``)."""
+        """The force points of the parts of one kind.
+
+        Parameters
+        ----------
+        kind : str
+            ``wall``, ``inlet``, ``cylinder`` or ``plate``.
+
+        Returns
+        -------
+        (N,) ndarray of bool
+        """
         m = np.zeros(self.n_force, dtype=bool)
         for p in self.parts:
             if p.kind == kind:

@@ -42,8 +42,9 @@ def run3d_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool
     t0 = time.perf_counter()
     t3 = cfg.section("transport3d")
     shape = grid_shape(flow, t3["grid_spacing"], t3["grid_nz"], t3["grid_margin"])
-    with stage(f"3D grid of both basis fields ({int(np.prod(shape)):,} nodes × {flow.surface.n_quadrature:,} "
-               "quadrature points of direct sums, or the cache)", verbose):
+    how = (f"the cell sum, near = {t3['grid_near']:g} cell diameters" if t3["grid_sum"] == "cells" else
+           f"direct sums over {flow.surface.n_quadrature:,} quadrature points")
+    with stage(f"3D grid of both basis fields ({int(np.prod(shape)):,} nodes by {how}, or the cache)", verbose):
         grid = build_grid(cfg, flow)
     grid_s = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -59,7 +60,8 @@ def run3d_job(cfg: Config, out_dir: Path, *, figures: bool = True, verbose: bool
     metrics.update({
         "preset": cfg.preset, "config_hash": cfg.hash(), "flow3d_key": flow.key,
         "flow_cache_status": flow.cache_status, "grid_cache_status": grid.cache_status,
-        "grid": {"shape_nz_ny_nx": list(grid.shape), "step_um": grid.step.tolist(), "build_s": grid.build_s},
+        "grid": {"shape_nz_ny_nx": list(grid.shape), "step_um": grid.step.tolist(), "build_s": grid.build_s,
+                 "sum": t3["grid_sum"], "near": t3["grid_near"]},
         "grid_gate": gate,
     })
     metrics["timing"].update({"flow_s": flow_s, "grid_s": grid_s, "gate_s": gate_s, "run_with_setup_s": run_s})

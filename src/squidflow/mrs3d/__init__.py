@@ -37,11 +37,11 @@ quadrature points; its drag is within 1 % of 6π:
 
 from __future__ import annotations
 
-from . import exact, nearest, surfaces, validate
+from . import cells, exact, nearest, surfaces, validate
 from .sums import pressure, velocity
 from .system import Factorisation, Solution
 
-__all__ = ["Factorisation", "Solution", "exact", "factorise", "nearest", "pressure", "solve", "surfaces",
+__all__ = ["Factorisation", "Solution", "cells", "exact", "factorise", "nearest", "pressure", "solve", "surfaces",
            "velocity"]
 
 

@@ -46,17 +46,24 @@ class Transport3DResult:
         Saved times, s.
     positions : (n, m, 3) ndarray
         Positions at ``times``, µm.
-    total_s, longest_s : (n,) ndarray
-        Per bacterium: total time in the critical zone and the longest stay, s.
-    tau_tot_s, tau_max_s : float
-        Mean of ``total_s`` and largest ``longest_s`` over all bacteria (MODEL.md §5).
+    total_s : (n,) ndarray
+        Per bacterium: the total time in the critical zone, s.
+    longest_s : (n,) ndarray
+        Per bacterium: the longest stay in the critical zone, s.
+    tau_tot_s : float
+        The mean of ``total_s`` over all bacteria (MODEL.md §5), s.
+    tau_max_s : float
+        The largest ``longest_s`` over all bacteria, s.
     events : list of (k_i,) ndarray
         Zone entry/exit times per bacterium (alternating, entry first).
-    n_steps, status : (n,) ndarray of int
-        Accepted and rejected steps; :data:`squidflow.transport3d.integrator.STATUS_TEXT` codes (4: stopped on
-        leaving the grid's box).
-    zone_radius, centres
-        The critical zone: radius R + margin about the centres (in (x, y), at any z).
+    n_steps : (n,) ndarray of int
+        Accepted and rejected steps per bacterium.
+    status : (n,) ndarray of int
+        :data:`squidflow.transport3d.integrator.STATUS_TEXT` codes (4: stopped on leaving the grid's box).
+    zone_radius : float or (k,) ndarray
+        The critical zone's radius R + margin about each centre (in (x, y), at any z), µm.
+    centres : (k, 2) ndarray
+        The zone's centres, µm.
     depth : float
         h, µm.
     timing : dict
@@ -82,14 +89,25 @@ class Transport3DResult:
     timing: dict = field(default_factory=dict)
 
     def per_height(self) -> list[dict]:
-        """τ_tot and τ_max of the bacteria seeded at each height."""
+        """τ_tot and τ_max of the bacteria seeded at each height.
+
+        Returns
+        -------
+        list of dict
+            One per height: ``height_fraction``, ``z_um``, ``tau_tot_s``, ``tau_max_s``.
+        """
         n = len(self.starts) // len(self.heights)
         return [{"height_fraction": float(f), "z_um": float(f * self.depth),
                  "tau_tot_s": float(self.total_s[i * n:(i + 1) * n].mean()),
                  "tau_max_s": float(self.longest_s[i * n:(i + 1) * n].max())} for i, f in enumerate(self.heights)]
 
     def metrics_dict(self) -> dict:
-        """The JSON-ready summary ``squidflow run --dims 3`` writes to metrics.json."""
+        """The JSON-ready summary ``squidflow run --dims 3`` writes to metrics.json.
+
+        Returns
+        -------
+        dict
+        """
         return {
             "dims": 3, "depth_um": self.depth, "params": dict(self.params), "horizon_s": self.horizon_s,
             "n_bacteria": int(len(self.starts)), "heights": [float(h) for h in self.heights],
@@ -101,9 +119,28 @@ class Transport3DResult:
 
 
 def build_grid(cfg: Config, flow: CavityFlow3D, *, cache: bool = True, cache_dir=None) -> Grid3D:
-    """The config's 3D grid evaluator (``transport3d.grid_spacing``, ``grid_nz``, ``grid_margin``), cached."""
+    """The config's 3D grid evaluator (``transport3d.grid_spacing``, ``grid_nz``, ``grid_margin``; its nodes
+    by the sum ``grid_sum`` with the cell sum's radius ``grid_near``), cached.
+
+    Parameters
+    ----------
+    cfg : Config
+        A validated config with a finite ``flow.depth``.
+    flow : CavityFlow3D
+        Its solved 3D flow.
+    cache : bool
+        Use the on-disk cache (kind ``grid3d``).
+    cache_dir : str or Path, optional
+        The cache root (default: squidflow's cache folder).
+
+    Returns
+    -------
+    Grid3D
+    """
     t = cfg.section("transport3d")
-    return build_grid3d(flow, t["grid_spacing"], t["grid_nz"], t["grid_margin"], cache=cache, cache_dir=cache_dir)
+    near = t["grid_near"] if t["grid_sum"] == "cells" else None
+    return build_grid3d(flow, t["grid_spacing"], t["grid_nz"], t["grid_margin"], near=near, cache=cache,
+                        cache_dir=cache_dir)
 
 
 def seed3d(cfg: Config, flow: CavityFlow3D, Y0: float, heights=None) -> tuple[np.ndarray, np.ndarray]:
