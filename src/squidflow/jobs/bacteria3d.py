@@ -175,13 +175,14 @@ def _index_md(summary: dict) -> str:
     for mo in summary.get("morris", []):
         out += ["", f"## Morris screening at h = {mo['depth_um']:g} µm", "",
                 f"{mo['trajectories']} trajectories, {mo['levels']} levels, seed {mo['seed']}: {mo['n_sets']} sets, "
-                "the same sample in each model. μ* (σ) in seconds.", ""]
+                "the same sample in each model. μ* ± its 95 % bootstrap half-width (σ), in seconds.", ""]
         for metric in ("tau_tot_s", "tau_max_s"):
             out += [f"**{metric[:-2]}**", "", "| model | " + " | ".join(mo["names"]) + " | ranking by μ* |",
                     "|---|" + "---|" * (len(mo["names"]) + 1)]
             for k in MODELS:
                 ix = mo["models"][k][metric]
-                out.append(f"| {k} | " + " | ".join(f"{a:.3f} ({s:.3f})" for a, s in zip(ix["mu_star"], ix["sigma"]))
+                cells = (f"{a:.2f} ± {c:.2f} ({s:.2f})" for a, c, s in zip(ix["mu_star"], ix["mu_star_conf"], ix["sigma"]))
+                out.append(f"| {k} | " + " | ".join(cells)
                            + f" | {' > '.join(ix['ranking'])} |")
             out.append("")
     return "\n".join(out) + "\n"
