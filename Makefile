@@ -36,7 +36,7 @@ browser:
 TEST_WORKERS ?= 2
 test: $(STAMP) browser
 	$(BIN)/lint-imports --no-cache --no-logo
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 # The documentation site (mkdocs.yml) into site/; tests/test_docs.py builds it with --strict.
 docs: $(STAMP)

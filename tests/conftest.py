@@ -83,3 +83,47 @@ def run_notebook(tmp_path, monkeypatch):
         return nb
 
     return run
+
+
+# ----------------------------------------------------------------------------- the order of test files
+# `make test` gives whole files to two workers (pytest-xdist, --dist loadfile --no-loadscope-reorder), each
+# taking the next file in collection order when it is free.  Files are put longest first by the seconds
+# recorded in tests/durations.json, so that short files fill the end and no worker runs a long file alone
+# at the tail (docs/testing.md).  A file not recorded there goes first (a new file may be long).
+# `pytest --record-durations tests/durations.json` rewrites it from a run.
+DURATIONS = Path(__file__).with_name("durations.json")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--record-durations", metavar="PATH", default=None,
+                     help="write each test file's seconds (setup, call and teardown) to PATH as JSON")
+
+
+def _file_of(nodeid: str) -> str:
+    return nodeid.split("::", 1)[0]
+
+
+def pytest_collection_modifyitems(session, config, items):
+    try:
+        seconds = json.loads(DURATIONS.read_text())
+    except (OSError, ValueError):
+        return
+    first = {}
+    for i, item in enumerate(items):
+        first.setdefault(_file_of(item.nodeid), i)
+    unknown = float("inf")
+    items.sort(key=lambda it: (-seconds.get(_file_of(it.nodeid), unknown), first[_file_of(it.nodeid)]))
+
+
+_RECORDED: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    _RECORDED[_file_of(report.nodeid)] = _RECORDED.get(_file_of(report.nodeid), 0.0) + report.duration
+
+
+def pytest_sessionfinish(session, exitstatus):
+    path = session.config.getoption("--record-durations")
+    if path and not hasattr(session.config, "workerinput") and _RECORDED:
+        Path(path).write_text(json.dumps({k: round(v, 1) for k, v in
+                                          sorted(_RECORDED.items(), key=lambda kv: -kv[1])}, indent=1) + "\n")
