@@ -118,6 +118,7 @@ nav:
           - finite depth, h = 200 µm study: results/depth/audit/paper-depth-200/index.md
           - 3D against the 2D models: results/3d/index.md
           - 3D against the 2D models, spacing check: results/3d/spacing-check/index.md
+          - bacteria in 3D against the 2D models: results/3d/bacteria/index.md
           - Audit scorecard: results/audit/scorecard.md
   # docs/hooks.py appends every notebook of docs/tutorials/ (and examples/small_study.ipynb)
   - Tutorials:
