@@ -255,6 +255,7 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "plate_grading": _f(0.0, 10.0),
         "plate_max_factor": _i(1, 64, unit="force spacings"),
         "slip_taper": _f(0.0, unit=_UM),
+        "cylinder_height": _f(0.0, unit=_UM),
         "grid_spacing": _f(0.1, 1000.0, lo_open=True, unit=_UM, ref=""),
         "grid_nz": _i(3, 201, unit="levels", ref=""),
     },

@@ -13,6 +13,7 @@ on disk, keyed by :func:`flow3d_key`.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import resource
 import time
@@ -43,7 +44,9 @@ def flow3d_key(cfg: Config, cs: CavitySurface, b_c: np.ndarray, b_b: np.ndarray)
     """The cache key of a 3D flow: everything that changes it.
 
     The config's geometry hash (the geometry file's text, the geometry, cilia and
-    discretisation keys, the depth), every ``discretisation3d`` key, and the bytes of
+    discretisation keys, the depth), every ``discretisation3d`` key (``cylinder_height``
+    only when set: at 0, the cylinders spanning the depth, the key is that of the
+    configs before the key existed), and the bytes of
     the discretised surface (force and quadrature points, weights, nearest neighbours,
     ε) and of both boundary velocities: a change in how the cavity is discretised or
     its boundary data computed is a new key even when the config is the same.
@@ -63,7 +66,11 @@ def flow3d_key(cfg: Config, cs: CavitySurface, b_c: np.ndarray, b_b: np.ndarray)
     str
         64 hexadecimal digits.
     """
-    h = hashlib.sha256((cfg.geometry_hash() + cfg.hash(["discretisation3d"]) + "|flow3d").encode())
+    d3 = cfg.section("discretisation3d")
+    if d3.get("cylinder_height", 0.0) == 0.0:
+        d3.pop("cylinder_height", None)
+    blob = json.dumps({"discretisation3d": d3}, sort_keys=True, separators=(",", ":")).encode()
+    h = hashlib.sha256((cfg.geometry_hash() + hashlib.sha256(blob).hexdigest() + "|flow3d").encode())
     s = cs.surface
     for arr in (s.force_points, s.quadrature, s.weights, s.nearest, np.array([cs.eps]), b_c, b_b):
         h.update(np.ascontiguousarray(arr).tobytes())
@@ -94,7 +101,7 @@ def build_surface(cfg: Config) -> CavitySurface:
     d = cfg.section("discretisation3d")
     return cavity_surface(build_geometry(cfg), depth, d["spacing"], d["quadrature_ratio"],
                           eps_over_quadrature=d["eps_over_quadrature"], plate_grading=d["plate_grading"],
-                          plate_max_factor=d["plate_max_factor"])
+                          plate_max_factor=d["plate_max_factor"], cylinder_height=d["cylinder_height"])
 
 
 @dataclass
@@ -213,7 +220,7 @@ def build_flow3d(cfg: Config, *, cache: bool = True, cache_dir: str | Path | Non
     CavityFlow3D
     """
     cs = build_surface(cfg)
-    b_c = boundary.cilia_boundary(cs, cfg["discretisation3d.slip_taper"])
+    b_c = boundary.cilia_boundary(cs, cfg["discretisation3d.slip_taper"])  # tapered at the plate and a tip
     b_b = boundary.inlet_boundary(cs)
     key = flow3d_key(cfg, cs, b_c, b_b)
     store = ArrayCache("flow3d", key, cache_dir) if cache else None

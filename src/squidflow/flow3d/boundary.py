@@ -3,7 +3,8 @@
 b_c (U_C = 1): on each ciliated cylinder, the 2D tangential slip law of its
 obstacle (:func:`squidflow.flow.boundary.slip_profile`, or its slip table against
 arclength) at every height, times the taper T(z) below; no normal velocity.
-Everything else is at rest.
+Everything else is at rest, also the flat cap of a capped cylinder
+(``discretisation3d.cylinder_height``: no slip on the tip).
 
 b_b (U_B = 1, a(t) = 1): on each inlet rectangle (the 2D inlet segment × [0, h]),
 along the 2D inlet's inward normal,
@@ -18,10 +19,11 @@ The flux-matching rule: Q_3D = h · q_2D, with q_2D = :func:`squidflow.flow.boun
 (2W/3 for the Poiseuille profile at U_B = 1), so that the depth-averaged inflow
 of the slab equals the 2D model's inflow.
 
-The taper: the slip is U_C · s(θ) · T(z), T(z) = min(1, z/δ, (h − z)/δ) with δ =
-``discretisation3d.slip_taper`` (δ = 0: T = 1, the slip jumps to the plates' zero
-at the plates).  Without a taper the boundary velocity is discontinuous along
-the two circles where a cylinder meets a plate.
+The taper: the slip is U_C · s(θ) · T(z), T(z) = min(1, z/δ, (z_top − z)/δ) with δ =
+``discretisation3d.slip_taper`` and z_top the cylinder's top end: h when it spans the
+depth, its tip's height L when capped (δ = 0: T = 1, the slip jumps to the plates' and
+the cap's zero there).  Without a taper the boundary velocity is discontinuous along
+the two circles where a cylinder meets a plate (or the plate and its cap).
 """
 
 from __future__ import annotations
@@ -41,9 +43,9 @@ def slip_taper(z, depth: float, delta: float) -> np.ndarray:
     Parameters
     ----------
     z : array_like
-        Heights, µm (0 and h are the plates).
+        Heights, µm (0 and h are the ends of the slipping side: the plates, or the plate and a tip).
     depth : float
-        h, µm.
+        h, µm: the top end (the depth, or a capped cylinder's height L).
     delta : float
         δ, µm (≥ 0).
 
@@ -87,7 +89,7 @@ def cilia_boundary(cs: CavitySurface, taper: float) -> np.ndarray:
         else:  # a table against arclength from start_angle, periodic with the perimeter (as in 2D)
             s = np.mod(theta - ob.slip.start_angle, 2.0 * np.pi) * ob.radius
             speed = np.interp(np.mod(s, ob.perimeter), ob.slip.s, ob.slip.u, period=ob.perimeter)
-        speed = speed * slip_taper(p[:, 2], cs.depth, taper)
+        speed = speed * slip_taper(p[:, 2], cs.cylinder_top, taper)
         b[part.force] = speed[:, None] * np.c_[-np.sin(theta), np.cos(theta), np.zeros(len(p))]
     return b
 

@@ -12,8 +12,13 @@ A 2D geometry (:class:`squidflow.geometry.Geometry`) and a depth h give, all in
   discretisation radius) over [0, h], an even number 2·round(πR_eff/h_f) of cells
   round (so that a mirror-symmetric outline gives mirror-symmetric points) and
   round(h/h_f) along;
+* **capped cylinders** (``cylinder_height`` L < h; the appendages' free tips): the
+  side over [0, L] only (round(L/h_f) cells along) and a flat **cap**, the disc of
+  radius R_eff at z = L (:func:`squidflow.mrs3d.surfaces.disc`, kind ``"cap"``);
+  the top plate then spans the whole outline (no hole above the appendage);
 * **plates** z = 0 and z = h: the fluid region (the outline's polygon minus the
-  discs of radius R_eff), covered by a quadtree of square cells of sizes
+  discs of radius R_eff; the top plate over capped cylinders: the outline's
+  whole polygon), covered by a quadtree of square cells of sizes
   h_f · 2^j up to h_f · ``plate_max_factor``; a cell of size s is split while
   s > h_f + ``plate_grading`` · d, d the distance from the cell to the region's
   edge (walls, inlets, openings, discs), so the cells are h_f at every edge and
@@ -47,11 +52,14 @@ from ..geometry import Geometry
 from ..mrs3d import surfaces
 from ..mrs3d.surfaces import Surface
 
-__all__ = ["CavitySurface", "MIN_CUT_FRACTION", "Part", "cavity_surface", "fluid_region"]
+__all__ = ["CavitySurface", "MIN_CUT_FRACTION", "MIN_CYLINDER_HEIGHT", "Part", "cavity_surface", "fluid_region"]
 
 #: A plate leaf cut by the region's edge keeps its own force point only if at least this share
 #: of its area is fluid (smaller fragments would put force points almost on top of the walls').
 MIN_CUT_FRACTION = 0.3
+
+#: The least height of a capped cylinder, in force spacings h_f (two cells along its side).
+MIN_CYLINDER_HEIGHT = 2.0
 
 
 @dataclass(frozen=True)
@@ -62,9 +70,9 @@ class Part:
     ----------
     name : str
         ``wall <wall>/<k>`` (the k-th segment of a wall chain), ``inlet <name>``,
-        ``cylinder <obstacle>``, ``plate bottom`` or ``plate top``.
+        ``cylinder <obstacle>``, ``cap <obstacle>`` (a capped cylinder's tip), ``plate bottom`` or ``plate top``.
     kind : str
-        ``"wall"``, ``"inlet"``, ``"cylinder"`` or ``"plate"``.
+        ``"wall"``, ``"inlet"``, ``"cylinder"``, ``"cap"`` or ``"plate"``.
     force : slice
         Its force points in :attr:`CavitySurface.surface`.
     source : str
@@ -98,6 +106,8 @@ class CavitySurface:
         k.
     eps : float
         The regularisation length ε, µm.
+    cylinder_height : float or None
+        L, µm: the cylinders rise from z = 0 to a capped tip at z = L < h; None: they span the depth.
     """
 
     surface: Surface
@@ -107,6 +117,12 @@ class CavitySurface:
     spacing: float
     quadrature_ratio: int
     eps: float
+    cylinder_height: float | None = None
+
+    @property
+    def cylinder_top(self) -> float:
+        """The height of the cylinders' top end: L when capped, h when they span the depth, µm."""
+        return self.depth if self.cylinder_height is None else self.cylinder_height
 
     @property
     def n_force(self) -> int:
@@ -124,7 +140,7 @@ class CavitySurface:
         Parameters
         ----------
         kind : str
-            ``wall``, ``inlet``, ``cylinder`` or ``plate``.
+            ``wall``, ``inlet``, ``cylinder``, ``cap`` or ``plate``.
 
         Returns
         -------
@@ -142,11 +158,12 @@ class CavitySurface:
         Returns
         -------
         dict
-            ``{kind: {"force": n, "quadrature": q, "area_um2": a}}``.
+            ``{kind: {"force": n, "quadrature": q, "area_um2": a}}`` (``cap`` only with capped cylinders).
         """
         out: dict[str, dict] = {}
         q_owner = self.surface.nearest
-        for kind in ("wall", "inlet", "cylinder", "plate"):
+        kinds = ("wall", "inlet", "cylinder", "plate") + (("cap",) if self.cylinder_height is not None else ())
+        for kind in kinds:
             m = self.kind_mask(kind)
             qm = m[q_owner]
             out[kind] = {"force": int(m.sum()), "quadrature": int(qm.sum()),
@@ -154,13 +171,15 @@ class CavitySurface:
         return out
 
 
-def fluid_region(geom: Geometry) -> shapely.Polygon:
+def fluid_region(geom: Geometry, *, holes: bool = True) -> shapely.Polygon:
     """The fluid region of a 2D geometry: its outline's polygon minus every circle's disc of radius R_eff.
 
     Parameters
     ----------
     geom : Geometry
         The 2D geometry (circle obstacles only).
+    holes : bool
+        Cut the discs out (default); False: the outline's whole polygon (the top plate above capped cylinders).
 
     Returns
     -------
@@ -168,6 +187,8 @@ def fluid_region(geom: Geometry) -> shapely.Polygon:
         µm.
     """
     region = shapely.Polygon(geom.outline())
+    if not holes:
+        return region
     for ob in geom.circles:
         region = region.difference(shapely.Point(*ob.centre).buffer(ob.ring_radius, quad_segs=256))
     return region
@@ -245,7 +266,7 @@ def _plate(region, leaves: np.ndarray, spacing: float, k: int, z: float) -> Surf
 
 def cavity_surface(geom: Geometry, depth: float, spacing: float, quadrature_ratio: int, *,
                    eps_over_quadrature: float = 1.0, plate_grading: float = 0.0,
-                   plate_max_factor: int = 1) -> CavitySurface:
+                   plate_max_factor: int = 1, cylinder_height: float = 0.0) -> CavitySurface:
     """The discretised surface of a 2D geometry extruded to depth h between two plates (module docstring).
 
     Parameters
@@ -264,6 +285,9 @@ def cavity_surface(geom: Geometry, depth: float, spacing: float, quadrature_rati
         The plates' cells grow as h_f + plate_grading · d (0: uniform).
     plate_max_factor : int
         The plates' largest cell, in units of h_f (rounded down to a power of 2).
+    cylinder_height : float
+        L, µm: the cylinders rise from z = 0 to a capped tip at z = L (:data:`MIN_CYLINDER_HEIGHT`
+        force spacings ≤ L < h); 0 (default): they span the depth.
 
     Returns
     -------
@@ -272,13 +296,20 @@ def cavity_surface(geom: Geometry, depth: float, spacing: float, quadrature_rati
     Raises
     ------
     ValueError
-        For an infinite or non-positive depth, or a polygon obstacle (not extruded yet).
+        For an infinite or non-positive depth, a polygon obstacle (not extruded yet), or a cylinder
+        height outside [2 h_f, h) (naming ``discretisation3d.cylinder_height``).
     """
     if not (math.isfinite(depth) and depth > 0.0):
         raise ValueError(f"depth: got {depth!r}; allowed: a finite depth > 0 µm (flow.depth)")
     if geom.polygons:
         names = ", ".join(o.name for o in geom.polygons)
         raise ValueError(f"obstacles {names}: polygon obstacles are not extruded in 3D yet; allowed: circles")
+    L = float(cylinder_height)
+    if L != 0.0 and not (MIN_CYLINDER_HEIGHT * spacing <= L < depth):
+        raise ValueError(f"discretisation3d.cylinder_height: got {cylinder_height!r} µm; allowed: 0 (the cylinders "
+                         f"span the depth) or a height from {MIN_CYLINDER_HEIGHT:g} force spacings "
+                         f"({MIN_CYLINDER_HEIGHT * spacing:g} µm) up to, not including, the depth h = {depth:g} µm")
+    capped = L != 0.0
     k = int(quadrature_ratio)
     h = float(depth)
     nz = _cells(h, spacing)
@@ -294,14 +325,22 @@ def cavity_surface(geom: Geometry, depth: float, spacing: float, quadrature_rati
         pieces.append((f"inlet {inlet.name}", "inlet", inlet.name,
                        surfaces.rectangle((inlet.a[0], inlet.a[1], 0.0), (e[0], e[1], 0.0), (0.0, 0.0, h),
                                           _cells(inlet.length, spacing), nz, k)))
+    top = L if capped else h
     for ob in geom.circles:
         n_theta = 2 * max(2, int(round(math.pi * ob.ring_radius / spacing)))
         pieces.append((f"cylinder {ob.name}", "cylinder", ob.name,
-                       surfaces.cylinder(ob.centre, ob.ring_radius, 0.0, h, n_theta, nz, k)))
+                       surfaces.cylinder(ob.centre, ob.ring_radius, 0.0, top, n_theta, _cells(top, spacing), k)))
+        if capped:
+            pieces.append((f"cap {ob.name}", "cap", ob.name, surfaces.disc(ob.centre, ob.ring_radius, L, spacing, k)))
     region = fluid_region(geom)
     leaves = _plate_cells(geom, region, spacing, plate_grading, plate_max_factor)
     pieces.append(("plate bottom", "plate", "", _plate(region, leaves, spacing, k, 0.0)))
-    pieces.append(("plate top", "plate", "", _plate(region, leaves, spacing, k, h)))
+    if capped:  # the top plate spans the whole outline
+        whole = fluid_region(geom, holes=False)
+        pieces.append(("plate top", "plate", "", _plate(whole, _plate_cells(geom, whole, spacing, plate_grading,
+                                                                            plate_max_factor), spacing, k, h)))
+    else:
+        pieces.append(("plate top", "plate", "", _plate(region, leaves, spacing, k, h)))
 
     surf = surfaces.join(*(p[3] for p in pieces))
     parts, start = [], 0
@@ -310,4 +349,4 @@ def cavity_surface(geom: Geometry, depth: float, spacing: float, quadrature_rati
         parts.append(Part(name, kind, slice(start, start + n), source))
         start += n
     eps = eps_over_quadrature * spacing / k
-    return CavitySurface(surf, tuple(parts), geom, h, float(spacing), k, float(eps))
+    return CavitySurface(surf, tuple(parts), geom, h, float(spacing), k, float(eps), L if capped else None)

@@ -14,7 +14,8 @@ neighbours of each apart.
   (fine at the centre) and its quadrature with them: a finite plane wall;
 - :func:`duct`: the closed wall of a rectangular box, four side walls and the two
   end caps of a duct;
-- :func:`cylinder`: the side of a circular cylinder with its axis along z (no caps).
+- :func:`cylinder`: the side of a circular cylinder with its axis along z (no caps);
+- :func:`disc`: a flat disc in a plane z = const (a cylinder's cap), in rings of polar cells.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 
 from .nearest import nearest_force_points
 
-__all__ = ["Surface", "cube_sphere", "cylinder", "duct", "join", "rectangle", "sphere", "square_patch"]
+__all__ = ["Surface", "cube_sphere", "cylinder", "disc", "duct", "join", "rectangle", "sphere", "square_patch"]
 
 
 @dataclass(frozen=True)
@@ -371,3 +372,73 @@ def cylinder(centre, radius: float, z0: float, z1: float, n_theta: int, n_z: int
     q = grid(k * n_theta, k * n_z)
     w = 2.0 * np.pi * radius * (z1 - z0) / (k * k * n_theta * n_z)
     return Surface.from_points(grid(n_theta, n_z), q, np.full(len(q), w))
+
+
+def disc(centre, radius: float, z: float, spacing: float, k: int) -> Surface:
+    """The flat disc |(x, y) − c| ≤ a in the plane z: a centre cell and rings of polar cells.
+
+    The centre cell is the disc r ≤ r₀, r₀ = min(a, h_f/√π) (its area h_f², its force point the
+    centre); the annulus r₀ ≤ r ≤ a is cut into n_r = round((a − r₀)/h_f) rings of equal width
+    (none when r₀ = a, at least one otherwise), ring j into an even number 2·max(2, round(π r_j / h_f))
+    of cells of equal angle (r_j its mid radius), each force point at its cell's mid radius and mid
+    angle.  Quadrature: each ring cell cut into k × k polar sub-cells (k radial, k angular); the
+    centre cell into k sub-rings of width r₀/k, the first a disc whose point is the centre, sub-ring
+    i ≥ 1 into 2·max(2, round(π (i + ½))) pieces of equal angle (about square).  Each quadrature
+    point sits at its sub-cell's mid radius and mid angle with the sub-cell's exact area
+    ½ Δθ (r₂² − r₁²) as its weight (they sum to πa²), and takes the traction of the force point of
+    its own cell (no ties between equidistant force points).  An even number of cells per ring makes
+    the points their own mirror image under x → 2c_x − x.
+
+    Parameters
+    ----------
+    centre : (2,) array_like
+        c, the disc's centre (x, y).
+    radius : float
+        a (> 0).
+    z : float
+        The plane's height.
+    spacing : float
+        h_f, the force-point spacing wanted (> 0).
+    k : int
+        Quadrature sub-cells per force cell along each edge (k ≥ 1).
+
+    Returns
+    -------
+    Surface
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    k = int(k)
+    r0 = min(radius, spacing / np.sqrt(np.pi))
+    n_r = 0 if r0 >= radius else max(1, int(round((radius - r0) / spacing)))
+    f, q, w, owner = [np.zeros((1, 2))], [], [], []
+    for i in range(k):  # the centre cell's sub-rings
+        r1, r2 = i * r0 / k, (i + 1) * r0 / k
+        if i == 0:
+            q.append(np.zeros((1, 2)))
+            w.append(np.array([np.pi * r2 ** 2]))
+        else:
+            m = 2 * max(2, int(round(np.pi * (i + 0.5))))
+            th = 2.0 * np.pi * _cell_centres(m)
+            rm = 0.5 * (r1 + r2)
+            q.append(np.c_[rm * np.cos(th), rm * np.sin(th)])
+            w.append(np.full(m, np.pi * (r2 ** 2 - r1 ** 2) / m))
+        owner.append(np.zeros(len(q[-1]), dtype=np.intp))
+    n = 1
+    edges = r0 + (radius - r0) * np.arange(n_r + 1) / max(n_r, 1)
+    for r1, r2 in zip(edges[:-1], edges[1:]):
+        rm = 0.5 * (r1 + r2)
+        m = 2 * max(2, int(round(np.pi * rm / spacing)))
+        th = 2.0 * np.pi * _cell_centres(m)
+        f.append(np.c_[rm * np.cos(th), rm * np.sin(th)])
+        sub_edges = r1 + (r2 - r1) * np.arange(k + 1) / k
+        R, T = np.meshgrid(0.5 * (sub_edges[1:] + sub_edges[:-1]), 2.0 * np.pi * _cell_centres(k * m), indexing="ij")
+        q.append(np.c_[(R * np.cos(T)).ravel(), (R * np.sin(T)).ravel()])
+        w.append(np.repeat(np.pi * (sub_edges[1:] ** 2 - sub_edges[:-1] ** 2) / (k * m), k * m))
+        owner.append((n + np.tile(np.arange(k * m) // k, k)).astype(np.intp))
+        n += m
+    fxy = np.concatenate(f) + c
+    qxy = np.concatenate(q) + c
+    fp = np.c_[fxy, np.full(len(fxy), float(z))]
+    qp = np.c_[qxy, np.full(len(qxy), float(z))]
+    return Surface(np.ascontiguousarray(fp), np.ascontiguousarray(qp), np.concatenate(w),
+                   np.concatenate(owner), np.zeros(len(fp), dtype=np.intp))
