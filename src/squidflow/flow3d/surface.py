@@ -18,7 +18,8 @@ A 2D geometry (:class:`squidflow.geometry.Geometry`) and a depth h give, all in
   the top plate then spans the whole outline (no hole above the appendage);
 * **plates** z = 0 and z = h: the fluid region (the outline's polygon minus the
   discs of radius R_eff; the top plate over capped cylinders: the outline's
-  whole polygon), covered by a quadtree of square cells of sizes
+  whole polygon, graded from its edge and from the circles above the tips as
+  if they were edges), covered by a quadtree of square cells of sizes
   h_f · 2^j up to h_f · ``plate_max_factor``; a cell of size s is split while
   s > h_f + ``plate_grading`` · d, d the distance from the cell to the region's
   edge (walls, inlets, openings, discs), so the cells are h_f at every edge and
@@ -198,8 +199,9 @@ def _cells(length: float, spacing: float) -> int:
     return max(1, int(round(length / spacing)))
 
 
-def _plate_cells(geom: Geometry, region, spacing: float, grading: float, max_factor: int):
-    """Leaf cells (centre x, centre y, size) of the plates' quadtree."""
+def _plate_cells(geom: Geometry, region, spacing: float, grading: float, max_factor: int, edge=None):
+    """Leaf cells (centre x, centre y, size) of the plates' quadtree, graded from ``edge`` (default: the
+    region's boundary)."""
     levels = max(0, int(math.floor(math.log2(max_factor))))
     s0 = spacing * 2 ** levels
     x0, y0, x1, y1 = region.bounds
@@ -210,7 +212,7 @@ def _plate_cells(geom: Geometry, region, spacing: float, grading: float, max_fac
     X, Y = np.meshgrid(gx, gy, indexing="ij")
     cells = np.c_[X.ravel(), Y.ravel()]
     size = s0
-    edge = region.boundary
+    edge = region.boundary if edge is None else edge
     leaves = []
     while len(cells):
         d = shapely.distance(edge, shapely.points(cells))
@@ -335,10 +337,11 @@ def cavity_surface(geom: Geometry, depth: float, spacing: float, quadrature_rati
     region = fluid_region(geom)
     leaves = _plate_cells(geom, region, spacing, plate_grading, plate_max_factor)
     pieces.append(("plate bottom", "plate", "", _plate(region, leaves, spacing, k, 0.0)))
-    if capped:  # the top plate spans the whole outline
+    if capped:  # the top plate spans the whole outline, graded from its edge and from the circles above the tips
         whole = fluid_region(geom, holes=False)
-        pieces.append(("plate top", "plate", "", _plate(whole, _plate_cells(geom, whole, spacing, plate_grading,
-                                                                            plate_max_factor), spacing, k, h)))
+        edge = shapely.union(whole.boundary, region.boundary)
+        top_leaves = _plate_cells(geom, whole, spacing, plate_grading, plate_max_factor, edge)
+        pieces.append(("plate top", "plate", "", _plate(whole, top_leaves, spacing, k, h)))
     else:
         pieces.append(("plate top", "plate", "", _plate(region, leaves, spacing, k, h)))
 

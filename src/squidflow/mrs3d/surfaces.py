@@ -378,8 +378,8 @@ def disc(centre, radius: float, z: float, spacing: float, k: int) -> Surface:
     """The flat disc |(x, y) − c| ≤ a in the plane z: a centre cell and rings of polar cells.
 
     The centre cell is the disc r ≤ r₀, r₀ = min(a, h_f/√π) (its area h_f², its force point the
-    centre); the annulus r₀ ≤ r ≤ a is cut into n_r = round((a − r₀)/h_f) rings of equal width
-    (none when r₀ = a, at least one otherwise), ring j into an even number 2·max(2, round(π r_j / h_f))
+    centre); the annulus r₀ ≤ r ≤ a is cut into n_r = ⌈(a − r₀)/h_f⌉ rings of equal width (at most
+    h_f; none when r₀ = a), ring j into an even number 2·max(2, round(π r_j / h_f))
     of cells of equal angle (r_j its mid radius), each force point at its cell's mid radius and mid
     angle.  Quadrature: each ring cell cut into k × k polar sub-cells (k radial, k angular); the
     centre cell into k sub-rings of width r₀/k, the first a disc whose point is the centre, sub-ring
@@ -409,7 +409,7 @@ def disc(centre, radius: float, z: float, spacing: float, k: int) -> Surface:
     c = np.asarray(centre, dtype=np.float64)
     k = int(k)
     r0 = min(radius, spacing / np.sqrt(np.pi))
-    n_r = 0 if r0 >= radius else max(1, int(round((radius - r0) / spacing)))
+    n_r = 0 if r0 >= radius else max(1, int(np.ceil((radius - r0) / spacing)))
     f, q, w, owner = [np.zeros((1, 2))], [], [], []
     for i in range(k):  # the centre cell's sub-rings
         r1, r2 = i * r0 / k, (i + 1) * r0 / k
