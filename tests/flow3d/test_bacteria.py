@@ -106,7 +106,8 @@ def test_compiled_integrator_matches_solve_ivp(slot):
     w = 2 * np.pi * p["omega"]
     segs, normals = wall_normals(flow.surface.geometry)
     geom = flow.surface.geometry
-    args = (p["U_B"], p["U_C"], w, grid.origin, grid.step, grid.values, K, geom.centres, geom.radii + R_P, R_P,
+    args = (p["U_B"], p["U_C"], w, grid.origin, grid.step, grid.values, K, geom.centres, geom.radii + R_P,
+            np.full(len(geom.radii), np.inf), R_P,
             DEPTH, segs, normals)
 
     def f(t, x):

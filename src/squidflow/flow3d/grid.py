@@ -45,7 +45,8 @@ class Grid3D:
     values : (nz, ny, nx, 6) ndarray
         v_c (components 0–2) and v_b (3–5) at the nodes, µm/s per µm/s.
     inside : (ny, nx) ndarray of bool
-        The nodes in the fluid region (inside the outline, outside the cylinders).
+        The nodes in the fluid region (inside the outline, outside the cylinders' discs: the fluid at
+        z = 0; above a capped cylinder's tip the fluid also covers its disc, :func:`surface_distance`).
     key : str
         The cache key (the flow's key and the grid's parameters).
     build_s : float
@@ -270,12 +271,40 @@ def interpolate_reference(grid: Grid3D, points) -> np.ndarray:
 # ----------------------------------------------------------------------------- the accuracy gate
 def surface_distance(flow: CavityFlow3D, points) -> np.ndarray:
     """(M,) distance from points (M, 3) to the nearest surface: the plates, the side walls, the inlet and
-    the cylinders (R_eff), µm; points outside the fluid region get 0."""
+    the cylinders (R_eff), µm; points outside the fluid get 0.
+
+    A capped cylinder (``discretisation3d.cylinder_height`` L) is the solid d ≤ R_eff, 0 ≤ z ≤ L: the
+    distance to it is √(max(d − R_eff, 0)² + max(z − L, 0)²), and the points above its cap are fluid.
+
+    Parameters
+    ----------
+    flow : CavityFlow3D
+    points : (M, 3) array_like
+        µm.
+
+    Returns
+    -------
+    (M,) ndarray
+        µm.
+    """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    region = fluid_region(flow.surface.geometry)
-    inside = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
-    d_plane = shapely.distance(region.boundary, shapely.points(pts[:, :2]))
-    d = np.minimum(d_plane, np.minimum(pts[:, 2], flow.depth - pts[:, 2]))
+    cs = flow.surface
+    if cs.cylinder_height is None:
+        region = fluid_region(cs.geometry)
+        inside = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
+        d_plane = shapely.distance(region.boundary, shapely.points(pts[:, :2]))
+        d = np.minimum(d_plane, np.minimum(pts[:, 2], flow.depth - pts[:, 2]))
+        return np.where(inside, d, 0.0)
+    whole = fluid_region(cs.geometry, holes=False)
+    inside = shapely.contains_xy(whole, pts[:, 0], pts[:, 1])
+    d = shapely.distance(whole.boundary, shapely.points(pts[:, :2]))
+    d = np.minimum(d, np.minimum(pts[:, 2], flow.depth - pts[:, 2]))
+    L = cs.cylinder_height
+    for ob in cs.geometry.circles:
+        dr = np.hypot(pts[:, 0] - ob.centre[0], pts[:, 1] - ob.centre[1]) - ob.ring_radius
+        dz = pts[:, 2] - L
+        inside &= ~((dr < 0.0) & (dz < 0.0))
+        d = np.minimum(d, np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0)))
     return np.where(inside, d, 0.0)
 
 

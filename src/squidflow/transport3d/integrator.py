@@ -6,15 +6,24 @@ with v_c, v_b the tricubic interpolants of :mod:`squidflow.flow3d.grid` and p th
 k (reach − distance) n̂ (positive part), summed over three kinds of surface:
 
 * the cylinders: distance d to the axis in (x, y), push k (R + R_p − d) radially when d < R + R_p
-  (the nearest cylinder, as in 2D);
+  (the nearest cylinder in (x, y), as in 2D).  A capped cylinder of height L (``heights``; inf: it
+  spans the depth) is the solid d ≤ R, 0 ≤ z ≤ L: below its cap's plane the push is radial as above,
+  except inside the solid nearer the cap than the side (L − z < R − d), where it is k (R_p + L − z) up;
+  above the cap's plane (z ≥ L) it is k (R_p − D) along the outward normal, D the distance to the solid
+  (z − L over the cap, the distance to its rim beside it), when D < R_p;
 * the plates z = 0 and z = h: push k (R_p − z) up when z < R_p, k (z − h + R_p) down when z > h − R_p;
 * the side walls (wall segments × [0, h]): s the signed distance to the nearest segment in (x, y),
   positive on the fluid's side; push k (R_p − s) along the segment's normal into the fluid when s < R_p.
 
 The step control, the initial step and the dense output are those of the 2D integrator
-(:mod:`squidflow.transport.integrator`) on three components.  The critical zone depends on (x, y)
-only (the distance to a cylinder's surface at any z), so its entry and exit times are found by the 2D
-:func:`~squidflow.transport.integrator.zone_step` on the (x, y) rows of the dense output.
+(:mod:`squidflow.transport.integrator`) on three components.  The critical zone is the points within
+``metrics.zone_margin`` of an appendage's surface.  When every zone cylinder spans the depth that
+distance depends on (x, y) only, so its entry and exit times are found by the 2D
+:func:`~squidflow.transport.integrator.zone_step` on the (x, y) rows of the dense output.  With capped
+cylinders it is the 3D distance to the solid d ≤ R, z ≤ L: g = min over the zone's cylinders of
+√(max(d − R, 0)² + max(z − L, 0)²) − margin (:func:`zone_value3`; for z ≤ L the 2D rule), and
+:func:`zone_step3d` finds its sign changes on the three rows of the dense output with the 2D rule's
+sampling, refinement and Illinois method (g is 1-Lipschitz in 3D as the 2D g is in the plane).
 
 A bacterium whose accepted position leaves the inner box (the grid's (x, y) box shrunk by ``stop_inset``
 on each side) is stopped there: its position is held for the rest of the horizon (status ``LEFT``).
@@ -25,13 +34,14 @@ Status codes: 0 ok, 1 step budget exhausted, 2 non-finite state, 3 step size und
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from ..flow3d.grid import velocity_at
 from ..transport.dopri5 import A, B, C, E, MAX_FACTOR, MIN_FACTOR, P, SAFETY
-from ..transport.integrator import close_stay, zone_step, zone_value
+from ..transport.integrator import MAX_DEPTH, N_SUB, ROOT_TOL, close_stay, zone_event, zone_step, zone_value
 
 OK, MAX_STEPS, NON_FINITE, STEP_UNDERFLOW, LEFT = 0, 1, 2, 3, 4
 STATUS_TEXT = {OK: "ok", MAX_STEPS: "step budget exhausted", NON_FINITE: "non-finite state",
@@ -40,8 +50,9 @@ HORIZON_SLACK = 1e-9
 
 
 @nb.njit(cache=True)
-def contact3d(x, y, z, k, centres, radii, r_p, depth, segs, normals):
-    """The §4 push p(x) from the cylinders, the plates and the side walls (module docstring), µm/s."""
+def contact3d(x, y, z, k, centres, radii, heights, r_p, depth, segs, normals):
+    """The §4 push p(x) from the cylinders (``radii`` R + R_p, ``heights`` L, inf for one spanning the
+    depth), the plates and the side walls (module docstring), µm/s."""
     px = 0.0
     py = 0.0
     pz = 0.0
@@ -60,10 +71,30 @@ def contact3d(x, y, z, k, centres, radii, r_p, depth, segs, normals):
                 best = m
         d = math.sqrt(bd2)
         r = radii[best]
-        if d < r and d > 0.0:
-            s = k * (r - d) / d
-            px += s * (x - centres[best, 0])
-            py += s * (y - centres[best, 1])
+        top = heights[best]
+        if z >= top:  # above a capped cylinder's tip: along the normal of the nearest point of the solid
+            r0 = r - r_p
+            if d <= r0:
+                gap = z - top
+                if gap < r_p:
+                    pz += k * (r_p - gap)
+            else:
+                dr = d - r0
+                dz = z - top
+                gap = math.sqrt(dr * dr + dz * dz)
+                if gap < r_p and gap > 0.0:
+                    f = k * (r_p - gap) / gap
+                    px += f * dr * (x - centres[best, 0]) / d
+                    py += f * dr * (y - centres[best, 1]) / d
+                    pz += f * dz
+        elif d < r and d > 0.0:
+            r0 = r - r_p
+            if d < r0 and top - z < r0 - d:  # inside the solid, nearer its cap than its side
+                pz += k * (r_p + top - z)
+            else:
+                s = k * (r - d) / d
+                px += s * (x - centres[best, 0])
+                py += s * (y - centres[best, 1])
     if z < r_p:
         pz += k * (r_p - z)
     elif z > depth - r_p:
@@ -97,18 +128,18 @@ def contact3d(x, y, z, k, centres, radii, r_p, depth, segs, normals):
 
 
 @nb.njit(cache=True)
-def rhs3d(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, r_p, depth, segs, normals):
+def rhs3d(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, heights, r_p, depth, segs, normals):
     """dx/dt at one bacterium; the last value: whether (x, y) is inside the grid's box."""
     wb = U_B * 0.5 * (1.0 + math.cos(w * t))
     ux, uy, uz, ok = velocity_at(x, y, z, U_C, wb, origin, step, values)
-    px, py, pz = contact3d(x, y, z, k, centres, radii, r_p, depth, segs, normals)
+    px, py, pz = contact3d(x, y, z, k, centres, radii, heights, r_p, depth, segs, normals)
     return ux + px, uy + py, uz + pz, ok
 
 
 @nb.njit(cache=True)
-def rhs3d_call(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, r_p, depth, segs, normals):
+def rhs3d_call(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, heights, r_p, depth, segs, normals):
     """:func:`rhs3d` as a called function (the cold paths; the tests' reference right-hand side)."""
-    return rhs3d(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, r_p, depth, segs, normals)
+    return rhs3d(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, heights, r_p, depth, segs, normals)
 
 
 @nb.njit(inline="always", cache=True)
@@ -131,11 +162,146 @@ def _eval3(x, y, z, Q, th):
             z + Q[2, 0] * th + Q[2, 1] * t2 + Q[2, 2] * t3 + Q[2, 3] * t4)
 
 
+class ZoneTips(NamedTuple):
+    """The critical zone's cylinders as solids for the 3D zone rule (module docstring)."""
+
+    radii: np.ndarray  #: (q,) R of the zone's cylinders (without the margin), µm
+    heights: np.ndarray  #: (q,) their tips' heights L, µm; inf for a cylinder spanning the depth
+    margin: float  #: ``metrics.zone_margin``, µm
+
+
+@nb.njit(inline="always", cache=True)
+def zone_value3(x, y, z, centres, radii, heights, margin):
+    """g = min over the cylinders of the distance to the solid d ≤ R, z ≤ L, minus the margin (≤ 0: in the
+    zone): √(max(d − R, 0)² + max(z − L, 0)²) − margin."""
+    g = 1e300
+    for m in range(centres.shape[0]):
+        dr = math.sqrt((x - centres[m, 0]) ** 2 + (y - centres[m, 1]) ** 2) - radii[m]
+        if dr < 0.0:
+            dr = 0.0
+        dz = z - heights[m]
+        if dz < 0.0:
+            dz = 0.0
+        gm = math.sqrt(dr * dr + dz * dz) - margin
+        if gm < g:
+            g = gm
+    return g
+
+
 @nb.njit(cache=True)
-def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres, radii, r_p, depth, segs,
-                    normals, box, rtol, atol, max_steps, metrics, pos_out, ev_out):
+def _crossing3(x0, y0, z0, Q, th_a, g_a, th_b, g_b, centres, tips):
+    """θ ∈ (th_a, th_b] where the 3D zone's g changes sign (Illinois method on the dense output)."""
+    side = 0
+    for _ in range(100):
+        th = (th_a * g_b - th_b * g_a) / (g_b - g_a)
+        if not (th > th_a and th < th_b):
+            th = 0.5 * (th_a + th_b)
+        x, y, z = _eval3(x0, y0, z0, Q, th)
+        gm = zone_value3(x, y, z, centres, tips.radii, tips.heights, tips.margin)
+        if (gm > 0.0) == (g_b > 0.0):
+            th_b, g_b = th, gm
+            if side == -1:
+                g_a *= 0.5
+            side = -1
+        else:
+            th_a, g_a = th, gm
+            if side == 1:
+                g_b *= 0.5
+            side = 1
+        if th_b - th_a < ROOT_TOL:
+            break
+    return th_b
+
+
+@nb.njit(cache=True)
+def zone_step3d(x, y, z, xn, yn, zn, Q, t, h, gz, t_entry, total, longest, n_ev, ev_out, centres, tips):
+    """Crossings of the 3D zone (:func:`zone_value3`) within one accepted step [t, t + h] from its dense output.
+
+    The 2D :func:`~squidflow.transport.integrator.zone_step` in three coordinates: ``N_SUB`` pieces, a piece
+    whose 3D chord is at least half of |g_a| + |g_b| cut again into ``N_SUB`` down to ``MAX_DEPTH`` levels,
+    sign changes at the finest pieces refined by the Illinois method, pieces visited in time order.
+    ``gz`` is g at the step start.  Returns (g at the step end, entry time of the current stay, total,
+    longest, event count)."""
+    st = np.empty((4 * MAX_DEPTH + 8, 11))  # (θa, ga, xa, ya, za, θb, gb, xb, yb, zb, depth)
+    top = 0
+    pts = np.empty((N_SUB + 1, 4))
+    pts[0, 0] = x
+    pts[0, 1] = y
+    pts[0, 2] = z
+    pts[0, 3] = gz
+    for q in range(1, N_SUB + 1):
+        if q == N_SUB:
+            xq, yq, zq = xn, yn, zn
+        else:
+            xq, yq, zq = _eval3(x, y, z, Q, q / N_SUB)
+        pts[q, 0] = xq
+        pts[q, 1] = yq
+        pts[q, 2] = zq
+        pts[q, 3] = zone_value3(xq, yq, zq, centres, tips.radii, tips.heights, tips.margin)
+    for q in range(N_SUB, 0, -1):
+        st[top, 0] = (q - 1) / N_SUB
+        st[top, 1] = pts[q - 1, 3]
+        st[top, 2] = pts[q - 1, 0]
+        st[top, 3] = pts[q - 1, 1]
+        st[top, 4] = pts[q - 1, 2]
+        st[top, 5] = q / N_SUB
+        st[top, 6] = pts[q, 3]
+        st[top, 7] = pts[q, 0]
+        st[top, 8] = pts[q, 1]
+        st[top, 9] = pts[q, 2]
+        st[top, 10] = 1.0
+        top += 1
+    while top > 0:
+        top -= 1
+        tha = st[top, 0]
+        ga = st[top, 1]
+        xa = st[top, 2]
+        ya = st[top, 3]
+        za = st[top, 4]
+        thb = st[top, 5]
+        gb = st[top, 6]
+        xb = st[top, 7]
+        yb = st[top, 8]
+        zb = st[top, 9]
+        depth = int(st[top, 10])
+        chord = math.sqrt((xb - xa) ** 2 + (yb - ya) ** 2 + (zb - za) ** 2)
+        if depth < MAX_DEPTH and chord >= 0.5 * (abs(ga) + abs(gb)):
+            prev = (tha, ga, xa, ya, za)
+            for q in range(1, N_SUB + 1):
+                thq = tha + (thb - tha) * q / N_SUB
+                if q == N_SUB:
+                    xq, yq, zq, gq = xb, yb, zb, gb
+                else:
+                    xq, yq, zq = _eval3(x, y, z, Q, thq)
+                    gq = zone_value3(xq, yq, zq, centres, tips.radii, tips.heights, tips.margin)
+                row = top + N_SUB - q  # child q spans (prev, q); pushed so that child 1 is popped first
+                st[row, 0] = prev[0]
+                st[row, 1] = prev[1]
+                st[row, 2] = prev[2]
+                st[row, 3] = prev[3]
+                st[row, 4] = prev[4]
+                st[row, 5] = thq
+                st[row, 6] = gq
+                st[row, 7] = xq
+                st[row, 8] = yq
+                st[row, 9] = zq
+                st[row, 10] = depth + 1.0
+                prev = (thq, gq, xq, yq, zq)
+            top += N_SUB
+            continue
+        if (gb <= 0.0) != (ga <= 0.0):
+            thc = _crossing3(x, y, z, Q, tha, ga, thb, gb, centres, tips)
+            t_entry, total, longest, n_ev = zone_event(t + thc * h, gb <= 0.0, t_entry, total, longest, n_ev,
+                                                       ev_out)
+    return pts[N_SUB, 3], t_entry, total, longest, n_ev
+
+
+@nb.njit(cache=True)
+def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres, radii, heights, r_p, depth,
+                    segs, normals, box, rtol, atol, max_steps, metrics, tips, pos_out, ev_out):
     """One bacterium over [0, T]; positions at ``metrics.sample_t`` into ``pos_out`` (m, 3), zone entry/exit
-    times into ``ev_out``.  ``box`` (4,): x_min, x_max, y_min, y_max of the inner box.
+    times into ``ev_out``.  ``box`` (4,): x_min, x_max, y_min, y_max of the inner box; ``tips``: the zone's
+    cylinders' :class:`ZoneTips` (the 3D zone when one of them is capped, else the 2D rule).
 
     Returns (total, longest, t_end, n_steps, n_events, status)."""
     sample_t = metrics.sample_t
@@ -146,8 +312,8 @@ def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres
     x = x0
     y = y0
     z = z0
-    fx, fy, fz, _ = rhs3d_call(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, r_p, depth,
-                               segs, normals)
+    fx, fy, fz, _ = rhs3d_call(t, x, y, z, U_B, U_C, w, origin, step, values, k, centres, radii, heights, r_p,
+                               depth, segs, normals)
     # initial step (Hairer, Nørsett & Wanner II.4), as in 2D
     sx = atol + rtol * abs(x)
     sy = atol + rtol * abs(y)
@@ -157,7 +323,7 @@ def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, T)
     f1x, f1y, f1z, _ = rhs3d_call(t + h0, x + h0 * fx, y + h0 * fy, z + h0 * fz, U_B, U_C, w, origin, step,
-                                  values, k, centres, radii, r_p, depth, segs, normals)
+                                  values, k, centres, radii, heights, r_p, depth, segs, normals)
     d2 = math.sqrt((((f1x - fx) / sx) ** 2 + ((f1y - fy) / sy) ** 2 + ((f1z - fz) / sz) ** 2) / 3.0) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
@@ -167,7 +333,14 @@ def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres
 
     total = 0.0
     longest = 0.0
-    gz = zone_value(x, y, metrics)
+    capped = False
+    for q in range(tips.heights.shape[0]):
+        if math.isfinite(tips.heights[q]):
+            capped = True
+    if capped:
+        gz = zone_value3(x, y, z, metrics.zone_centres, tips.radii, tips.heights, tips.margin)
+    else:
+        gz = zone_value(x, y, metrics)
     t_entry = 0.0
     n_ev = 0
     if gz <= 0.0:
@@ -216,7 +389,7 @@ def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres
                     break
                 ts = t + h
             K[s, 0], K[s, 1], K[s, 2], _ = rhs3d(ts, xs, ys, zs, U_B, U_C, w, origin, step, values, k, centres,
-                                                 radii, r_p, depth, segs, normals)
+                                                 radii, heights, r_p, depth, segs, normals)
         if not finite:
             status = NON_FINITE
             break
@@ -246,11 +419,15 @@ def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres
             continue
         t_new = T if last else t + h
         _dense3(K, h, Q)
-        for d in range(2):
-            for j in range(4):
-                Q2[d, j] = Q[d, j]
-        gz, t_entry, total, longest, n_ev = zone_step(x, y, xn, yn, Q2, t, h, gz, t_entry, total, longest, n_ev,
-                                                      ev_out, metrics)
+        if capped:
+            gz, t_entry, total, longest, n_ev = zone_step3d(x, y, z, xn, yn, zn, Q, t, h, gz, t_entry, total,
+                                                            longest, n_ev, ev_out, metrics.zone_centres, tips)
+        else:
+            for d in range(2):
+                for j in range(4):
+                    Q2[d, j] = Q[d, j]
+            gz, t_entry, total, longest, n_ev = zone_step(x, y, xn, yn, Q2, t, h, gz, t_entry, total, longest,
+                                                          n_ev, ev_out, metrics)
         t_lim = t_new + HORIZON_SLACK * max(1.0, T) if last else t_new
         while js < m and sample_t[js] <= t_lim:
             th = min(1.0, max(0.0, (sample_t[js] - t) / h))
@@ -278,8 +455,8 @@ def integrate_one3d(x0, y0, z0, T, U_B, U_C, w, origin, step, values, k, centres
 
 
 @nb.njit(cache=True)
-def integrate3d(starts, T, U_B, U_C, w, origin, step, values, k, centres, radii, r_p, depth, segs, normals, box,
-                rtol, atol, max_steps, metrics, pos_out, ev_out, res_f, res_i):
+def integrate3d(starts, T, U_B, U_C, w, origin, step, values, k, centres, radii, heights, r_p, depth, segs, normals,
+                box, rtol, atol, max_steps, metrics, tips, pos_out, ev_out, res_f, res_i):
     """Every bacterium of ``starts`` (n, 3) in turn, each with its own step control (one thread: a run on the
     slot takes hundredths of a second; the compile is what costs).
 
@@ -287,8 +464,8 @@ def integrate3d(starts, T, U_B, U_C, w, origin, step, values, k, centres, radii,
     the status; ``pos_out`` (n, m, 3), ``ev_out`` (n, n_ev)."""
     for q in range(starts.shape[0]):
         r = integrate_one3d(starts[q, 0], starts[q, 1], starts[q, 2], T, U_B, U_C, w, origin, step, values, k,
-                            centres, radii, r_p, depth, segs, normals, box, rtol, atol, max_steps, metrics,
-                            pos_out[q], ev_out[q])
+                            centres, radii, heights, r_p, depth, segs, normals, box, rtol, atol, max_steps,
+                            metrics, tips, pos_out[q], ev_out[q])
         res_f[q, 0] = r[0]
         res_f[q, 1] = r[1]
         res_f[q, 2] = r[2]

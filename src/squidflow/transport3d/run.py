@@ -61,13 +61,16 @@ class Transport3DResult:
     status : (n,) ndarray of int
         :data:`squidflow.transport3d.integrator.STATUS_TEXT` codes (4: stopped on leaving the grid's box).
     zone_radius : float or (k,) ndarray
-        The critical zone's radius R + margin about each centre (in (x, y), at any z), µm.
+        The critical zone's radius R + margin about each centre (in (x, y), at any z below a capped
+        cylinder's tip; above it the zone is within the margin of the tip), µm.
     centres : (k, 2) ndarray
         The zone's centres, µm.
     depth : float
         h, µm.
     timing : dict
         ``setup_s`` (grid, checks), ``simulate_s`` (the compiled integration).
+    cylinder_height : float or None
+        L, µm, of the capped cylinders (``discretisation3d.cylinder_height``); None: they span the depth.
     """
 
     params: dict
@@ -87,6 +90,7 @@ class Transport3DResult:
     centres: np.ndarray
     depth: float
     timing: dict = field(default_factory=dict)
+    cylinder_height: float | None = None
 
     def per_height(self) -> list[dict]:
         """τ_tot and τ_max of the bacteria seeded at each height.
@@ -108,7 +112,7 @@ class Transport3DResult:
         -------
         dict
         """
-        return {
+        out = {
             "dims": 3, "depth_um": self.depth, "params": dict(self.params), "horizon_s": self.horizon_s,
             "n_bacteria": int(len(self.starts)), "heights": [float(h) for h in self.heights],
             "tau_tot_s": self.tau_tot_s, "tau_max_s": self.tau_max_s, "per_height": self.per_height(),
@@ -116,6 +120,9 @@ class Transport3DResult:
             "steps_mean": float(self.n_steps.mean()), "steps_max": int(self.n_steps.max()),
             "timing": dict(self.timing),
         }
+        if self.cylinder_height is not None:
+            out["cylinder_height_um"] = float(self.cylinder_height)
+        return out
 
 
 def build_grid(cfg: Config, flow: CavityFlow3D, *, cache: bool = True, cache_dir=None) -> Grid3D:
@@ -253,7 +260,12 @@ def simulate3d(cfg: Config, flow: CavityFlow3D | None = None, *, grid: Grid3D | 
         raise ValueError("geometry.file: polygon obstacles are not supported in 3D; allowed: circular obstacles")
     centres = np.ascontiguousarray(geom.centres)
     radii = np.ascontiguousarray(geom.radii + tr["particle_radius"])
+    top = flow.surface.cylinder_height
+    top = np.inf if top is None else float(top)  # capped cylinders: the contact and the zone in 3D
+    heights = np.full(len(radii), top)
     zone = Zone(np.ascontiguousarray(geom.zone_centres), np.ascontiguousarray(geom.zone_radii + met["zone_margin"]))
+    tips = I3.ZoneTips(np.ascontiguousarray(geom.zone_radii, dtype=float), np.full(len(geom.zone_radii), top),
+                       float(met["zone_margin"]))
     times = sample_times(T, dt_out)
     metrics = zone.settings(times)
     segs, normals = wall_normals(geom)
@@ -269,8 +281,8 @@ def simulate3d(cfg: Config, flow: CavityFlow3D | None = None, *, grid: Grid3D | 
     setup_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     I3.integrate3d(starts, T, p["U_B"], p["U_C"], w, grid.origin, grid.step, grid.values, k, centres, radii,
-                   tr["particle_radius"], flow.depth, segs, normals, box, tr["rtol"], tr["atol"], tr["max_steps"],
-                   metrics, pos, ev, res_f, res_i)
+                   heights, tr["particle_radius"], flow.depth, segs, normals, box, tr["rtol"], tr["atol"],
+                   tr["max_steps"], metrics, tips, pos, ev, res_f, res_i)
     simulate_s = time.perf_counter() - t1
     status = res_i[:, 2]
     bad = np.flatnonzero((status != I3.OK) & (status != I3.LEFT))
@@ -288,4 +300,4 @@ def simulate3d(cfg: Config, flow: CavityFlow3D | None = None, *, grid: Grid3D | 
         longest_s=longest, tau_tot_s=float(tau_tot), tau_max_s=float(tau_max),
         events=[ev[b, : n_ev[b]].copy() for b in range(n)], n_steps=res_i[:, 0].copy(), status=status.copy(),
         zone_radius=common_or_each(zone.radii), centres=zone.centres, depth=flow.depth,
-        timing={"setup_s": setup_s, "simulate_s": simulate_s})
+        timing={"setup_s": setup_s, "simulate_s": simulate_s}, cylinder_height=flow.surface.cylinder_height)
