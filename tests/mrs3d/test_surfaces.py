@@ -138,3 +138,34 @@ def test_cylinder_area_and_mirror_symmetry():
     mirror = c.force_points * [-1.0, 1.0, 1.0] + [6.0, 0.0, 0.0]  # x -> 2 c_x - x
     assert cKDTree(c.force_points).query(mirror)[0].max() < 1e-12
     assert np.all(np.bincount(c.nearest, minlength=60) == 16)
+
+
+@pytest.mark.parametrize("radius, spacing, k", [(14.25, 8.0, 4), (14.25, 12.0, 4), (50.0, 8.0, 3), (3.0, 12.0, 4),
+                                                (14.25, 8.0, 1)])
+def test_disc_area_weights_cells_and_mirror_symmetry(radius, spacing, k):
+    from scipy.spatial import cKDTree
+
+    c = np.array([3.0, -1.0])
+    d = surfaces.disc(c, radius, 7.5, spacing, k)
+    # the weights are the sub-cells' exact areas: they sum to πa² to rounding, all positive, all in the disc
+    assert d.area == pytest.approx(np.pi * radius ** 2, rel=1e-12)
+    assert (d.weights > 0).all()
+    r = np.hypot(*(d.quadrature[:, :2] - c).T)
+    assert r.max() < radius and np.all(d.quadrature[:, 2] == 7.5) and np.all(d.force_points[:, 2] == 7.5)
+    # every force point owns k² quadrature points of its own cell (k for the centre cell's rings, k² ring cells);
+    # a cell's force point is the nearest of all to its quadrature points' weighted centroid
+    n = len(d.force_points)
+    counts = np.bincount(d.nearest, minlength=n)
+    assert counts.min() >= 1 and np.all(counts[1:] == k * k)
+    cen = np.array([np.average(d.quadrature[d.nearest == i, :2], axis=0, weights=d.weights[d.nearest == i])
+                    for i in range(n)])
+    assert np.array_equal(cKDTree(d.force_points[:, :2]).query(cen)[1], np.arange(n))
+    # the cells are about h_f: √(cell area) within [0.6, 1.3] h_f (the centre cell is h_f² when r₀ < a)
+    side = np.sqrt(d.cell_areas())
+    if radius > spacing / np.sqrt(np.pi):
+        assert side[0] == pytest.approx(spacing, rel=1e-12)
+        assert side.min() > 0.6 * spacing and side.max() < 1.3 * spacing, (side.min(), side.max())
+    else:
+        assert n == 1
+    mirror = d.force_points * [-1.0, 1.0, 1.0] + [2 * c[0], 0.0, 0.0]  # x -> 2 c_x - x
+    assert cKDTree(d.force_points).query(mirror)[0].max() < 1e-12

@@ -172,7 +172,8 @@ def seed3d(cfg: Config, flow: CavityFlow3D, Y0: float, heights=None) -> tuple[np
     ------
     ValueError
         For a height outside (0, 1), one within R_p of a plate, or a start point outside the cavity or
-        inside a cylinder's contact radius.
+        inside a cylinder's contact radius (in (x, y); with capped cylinders not when every height is at least
+        R_p above the tips).
     """
     hs = np.asarray(cfg["transport3d.heights"] if heights is None else heights, dtype=float).reshape(-1)
     r_p = cfg["transport.particle_radius"]
@@ -184,8 +185,14 @@ def seed3d(cfg: Config, flow: CavityFlow3D, Y0: float, heights=None) -> tuple[np
                          f"from the plates (h = {flow.depth:g} µm)")
     geom = flow.surface.geometry
     line = geom.start_points(cfg["transport.n_bacteria"], Y0)
+    tip = flow.surface.cylinder_height
     try:
-        check_seeding(geom, line, r_p)
+        if tip is None or np.any(z < tip + r_p):
+            check_seeding(geom, line, r_p)
+        else:  # every height above the capped tips' contact reach: only the outline bounds the start points
+            for b in np.flatnonzero(~geom.contains(line))[:1]:
+                raise GeometryError(f"seeding: start point of bacterium {b} at {line[b].round(3).tolist()} µm is "
+                                    f"outside the domain")
     except GeometryError as exc:
         raise ValueError(str(exc)) from None
     starts = np.concatenate([np.c_[line, np.full(len(line), zk)] for zk in z])
@@ -262,7 +269,7 @@ def simulate3d(cfg: Config, flow: CavityFlow3D | None = None, *, grid: Grid3D | 
     radii = np.ascontiguousarray(geom.radii + tr["particle_radius"])
     top = flow.surface.cylinder_height
     top = np.inf if top is None else float(top)  # capped cylinders: the contact and the zone in 3D
-    heights = np.full(len(radii), top)
+    tops = np.full(len(radii), top)
     zone = Zone(np.ascontiguousarray(geom.zone_centres), np.ascontiguousarray(geom.zone_radii + met["zone_margin"]))
     tips = I3.ZoneTips(np.ascontiguousarray(geom.zone_radii, dtype=float), np.full(len(geom.zone_radii), top),
                        float(met["zone_margin"]))
@@ -281,7 +288,7 @@ def simulate3d(cfg: Config, flow: CavityFlow3D | None = None, *, grid: Grid3D | 
     setup_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     I3.integrate3d(starts, T, p["U_B"], p["U_C"], w, grid.origin, grid.step, grid.values, k, centres, radii,
-                   heights, tr["particle_radius"], flow.depth, segs, normals, box, tr["rtol"], tr["atol"],
+                   tops, tr["particle_radius"], flow.depth, segs, normals, box, tr["rtol"], tr["atol"],
                    tr["max_steps"], metrics, tips, pos, ev, res_f, res_i)
     simulate_s = time.perf_counter() - t1
     status = res_i[:, 2]
