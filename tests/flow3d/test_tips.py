@@ -235,6 +235,28 @@ def plug(grid: Grid3D, direction) -> Grid3D:
     return dataclasses.replace(grid, values=values, key="plug")
 
 
+def test_the_push_is_along_the_normal_of_the_capped_cylinder():
+    from squidflow.transport3d import integrator as I3
+
+    c, r = np.array([[260.0, 50.0]]), np.array([R + R_P])
+    none = (np.zeros((0, 4)), np.zeros((0, 2)))
+
+    def push(p, tip=TIP):
+        return np.array(I3.contact3d(*p, K, c, r, np.array([tip]), R_P, DEPTH, *none))
+
+    s = 0.3 / np.sqrt(2.0)  # 0.3 µm from the rim along the diagonal
+    cases = [((260.0, 50.0, TIP + 0.2), (0.0, 0.0, K * 0.8)),           # over the cap: up, k (R_p − 0.2)
+             ((260.0, 50.0, TIP + 1.5), (0.0, 0.0, 0.0)),               # beyond the reach
+             ((260.0 + R + s, 50.0, TIP + s), (K * 0.7 / np.sqrt(2), 0.0, K * 0.7 / np.sqrt(2))),  # the rim
+             ((260.0 + R - 3.0, 50.0, TIP - 1.0), (0.0, 0.0, K * 2.0)),  # inside, nearer the cap: up
+             ((260.0 + R - 1.0, 50.0, TIP - 3.0), (K * 2.0, 0.0, 0.0)),  # inside, nearer the side: out
+             ((260.0 + R + 0.4, 50.0, 10.0), (K * 0.6, 0.0, 0.0))]       # beside the side below the tip
+    for p, want in cases:
+        np.testing.assert_allclose(push(p), want, atol=1e-9, err_msg=str(p))
+    # a cylinder spanning the depth (inf) pushes radially at every height, as before the tips
+    np.testing.assert_allclose(push((260.0 + R - 3.0, 50.0, TIP - 1.0), np.inf), (K * 4.0, 0.0, 0.0), atol=1e-9)
+
+
 def test_contact_holds_bacteria_off_the_side_below_the_tip(tipped_bacteria):
     cfg, flow, grid = tipped_bacteria
     g = plug(grid, (1.0, 0.0, 0.0))
