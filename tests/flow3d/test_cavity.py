@@ -209,7 +209,7 @@ def test_the_vtk_files_read_back(slot, tmp_path):
     s = meshio.read(tmp_path / "s.vtu")
     assert len(s.points) == slot.surface.n_force
     np.testing.assert_allclose(s.point_data["traction_breathing"], 125.0 * slot.inlet.forces)
-    assert set(np.unique(s.point_data["kind"])) == set(range(len(KINDS)))
+    assert set(np.unique(s.point_data["kind"])) == set(range(len(KINDS))) - {KINDS.index("cap")}  # no tips here
 
 
 def test_flow_dims_3_writes_its_summary_figures_and_vtk(tmp_path):

@@ -316,3 +316,25 @@ def test_zone_times_match_a_dense_sampled_3d_indicator(tipped_bacteria):
         # each crossing lies between the two samples whose indicator differs
         assert np.all(ev >= res.times[flips] - 1e-12) and np.all(ev <= res.times[flips + 1] + 1e-12)
         assert abs(res.total_s[b] - flags[b].sum() * dt) <= (len(flips) + 1) * dt
+
+
+def test_flow_dims_3_writes_a_capped_cavity(tmp_path):
+    pytest.importorskip("meshio")
+    import json
+
+    import meshio
+
+    from squidflow.cli import main
+    from squidflow.export.vtk3d import KINDS
+
+    out = tmp_path / "tips3d"
+    rc = main(["flow", "--dims", "3", "--geometry", SLOT, "--set", f"flow.depth={DEPTH}", "--set",
+               "discretisation3d.spacing=12", "--set", f"discretisation3d.cylinder_height={TIP}", "--set",
+               "discretisation3d.grid_spacing=20", "--set", "discretisation3d.grid_nz=5", "--out", str(out)])
+    assert rc == 0
+    summary = json.loads((out / "flow3d.json").read_text())
+    assert summary["parts"]["cap"]["area_um2"] == pytest.approx(np.pi * R_EFF ** 2, rel=1e-12)
+    kinds = meshio.read(out / "surface3d.vtu").point_data["kind"]
+    assert (kinds == KINDS.index("cap")).sum() == summary["parts"]["cap"]["force"] > 0
+    assert main(["flow", "--dims", "3", "--geometry", SLOT, "--set", f"flow.depth={DEPTH}", "--set",
+                 f"discretisation3d.cylinder_height={DEPTH}", "--out", str(tmp_path / "x")]) == 2

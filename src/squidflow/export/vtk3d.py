@@ -24,8 +24,9 @@ if TYPE_CHECKING:
 
 __all__ = ["KINDS", "field3d_mesh", "surface3d_mesh"]
 
-#: The ``kind`` point data of :func:`surface3d_mesh`: its number is the position here.
-KINDS = ("wall", "inlet", "cylinder", "plate")
+#: The ``kind`` point data of :func:`surface3d_mesh`: its number is the position here (``cap``: a capped
+#: cylinder's tip, ``discretisation3d.cylinder_height``).
+KINDS = ("wall", "inlet", "cylinder", "plate", "cap")
 
 
 def field3d_mesh(grid: FieldGrid3D, *, U_B: float, U_C: float) -> "meshio.Mesh":
