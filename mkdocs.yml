@@ -32,9 +32,6 @@ exclude_docs: |
   *.py
 
 # A draft built as a page but left out of the navigation (to be merged into 3d.md).
-not_in_nav: |
-  3d-tips-draft.md
-
 validation:
   omitted_files: warn
   absolute_links: warn

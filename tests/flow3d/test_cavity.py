@@ -163,7 +163,7 @@ def test_the_paper_cavity_conserves_flux(paper):
 def test_the_mid_plane_tends_to_the_2d_flow_as_the_depth_grows():
     from squidflow.flow import build_flow
 
-    post = {"geometry.post_radius": 25.0}  # a larger post: 18 force points round it at h_f = 8 µm
+    post = {"geometry.post_radius": 25.0}  # a larger post: 16 force points round it at h_f = 10 µm
     flow2d = build_flow(load_config("paper", overrides={"geometry.file": SLOT, "discretisation.rho": 30.0, **post}),
                         cache=False)
     x = np.linspace(20.0, 380.0, 37)
@@ -174,7 +174,7 @@ def test_the_mid_plane_tends_to_the_2d_flow_as_the_depth_grows():
     near = np.hypot(X[keep] - 260.0, Y[keep] - 50.0) < 2.5 * 25.0  # v_c: round the post, where it is not tiny
     errors = []
     for depth in (25.0, 50.0, 100.0, 200.0):
-        f = build_flow3d(slot_config(depth=depth, spacing=8.0, **post), cache=False)
+        f = build_flow3d(slot_config(depth=depth, spacing=10.0, **post), cache=False)
         v_c3, v_b3 = sample_plane(f, x, y, 0.5 * depth)
         e_b = np.linalg.norm(v_b3[keep][:, :2] - v_b2) / np.linalg.norm(v_b2)
         e_c = np.linalg.norm(v_c3[keep][near, :2] - v_c2[near]) / np.linalg.norm(v_c2[near])
@@ -184,7 +184,8 @@ def test_the_mid_plane_tends_to_the_2d_flow_as_the_depth_grows():
     # v_b: the duct's mid-plane tends to the 2D Poiseuille flow as h / W grows (W = 100 µm)
     assert np.all(np.diff(errors[:, 0]) < 0), errors
     assert errors[-1, 0] < 0.65 * errors[0, 0], errors
-    # v_c round the post is not monotone at this resolution (0.44, 0.31, 0.41, 0.46 measured; docs/3d.md
+    # measured at h_f = 10 µm: v_b 0.832, 0.733, 0.629, 0.460 (at 8 µm: 0.775, 0.719, 0.621, 0.456; docs/3d.md)
+    # v_c round the post is not monotone at this resolution (0.525, 0.374, 0.495, 0.536 measured; docs/3d.md
     # "Open questions"): only its size is held here
     assert np.all(errors[:, 1] < 0.6), errors
 

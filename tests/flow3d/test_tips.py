@@ -120,14 +120,14 @@ def test_the_slip_is_tapered_at_the_plate_and_the_tip():
 
 
 # --------------------------------------------------------------------------- the default stays as it was
-def test_the_default_spanning_flow_keeps_its_key_and_forces(tmp_path):
-    # the slot of test_bacteria.py (depth 32 µm, h_f = 12 µm) solved before cylinder_height existed: its key and
-    # tractions (the key pinned; the tractions to 1e-9 against another BLAS's rounding)
+def test_the_default_spanning_flow_keeps_its_forces_and_a_height_is_another_flow(tmp_path):
+    # the slot of test_bacteria.py (depth 32 µm, h_f = 12 µm) as solved without cylinder_height: its tractions
+    # (to 1e-9 against another BLAS's rounding).  Its key is not pinned: the geometry hash holds the geometry
+    # file's path, which differs between checkouts.
     cfg = load_config("paper", overrides={"geometry.file": SLOT, "flow.depth": 32.0,
                                           "discretisation3d.spacing": 12.0})
     assert cfg["discretisation3d.cylinder_height"] == 0.0
     f = build_flow3d(cfg, cache=False)
-    assert f.key == "c0575382e9f9298add8830d8979e092d915a89bfddd67d7f923043b9237669e2"
     np.testing.assert_allclose(np.abs(f.cilia.forces).sum(), 118.87843557905667, rtol=1e-9)
     np.testing.assert_allclose(np.abs(f.inlet.forces).sum(), 2660.021618064916, rtol=1e-9)
     np.testing.assert_allclose(f.inlet.forces[0], [-0.23778474023334564, 5.920956932768127, 0.06947116375036506],
