@@ -338,3 +338,26 @@ def test_flow_dims_3_writes_a_capped_cavity(tmp_path):
     assert (kinds == KINDS.index("cap")).sum() == summary["parts"]["cap"]["force"] > 0
     assert main(["flow", "--dims", "3", "--geometry", SLOT, "--set", f"flow.depth={DEPTH}", "--set",
                  f"discretisation3d.cylinder_height={DEPTH}", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_the_sampled_fields_hold_the_fluid_above_the_tip(tipped):
+    from squidflow.export.vtk3d import field3d_mesh
+    from squidflow.flow3d import fluid_mask, sample_grid, sample_plane
+
+    x = np.array([CENTRE[0] - 40.0, CENTRE[0]])
+    y = np.array([CENTRE[1]])
+    # the disc's centre is solid below the tip and fluid above it; the point beside the post is fluid at both
+    assert fluid_mask(tipped, x, y, 0.5 * TIP).tolist() == [[True, False]]
+    assert fluid_mask(tipped, x, y, 0.5 * (TIP + DEPTH)).tolist() == [[True, True]]
+    below, _ = sample_plane(tipped, x, y, 0.5 * TIP)
+    above, _ = sample_plane(tipped, x, y, 0.5 * (TIP + DEPTH))
+    assert np.isnan(below[0, 1]).all() and np.isfinite(above).all()
+    grid = sample_grid(tipped, 10.0, 11)  # levels every 5 µm: 35–50 µm are above the tip
+    j = int(np.argmin(np.abs(grid.y - CENTRE[1])))
+    i = int(np.argmin(np.abs(grid.x - CENTRE[0])))
+    col = np.isfinite(grid.v_c[:, j, i, 0])
+    assert col.tolist() == (grid.z > TIP).tolist()  # solid up to the cap, fluid above it
+    pytest.importorskip("meshio")
+    mesh = field3d_mesh(grid, U_B=125.0, U_C=600.0)
+    over = (np.hypot(mesh.points[:, 0] - CENTRE[0], mesh.points[:, 1] - CENTRE[1]) < R_EFF - 5.0)
+    assert over.any() and (mesh.points[over, 2] > TIP).all()  # the VTK cells over the disc lie above the cap

@@ -53,7 +53,7 @@ def field3d_mesh(grid: FieldGrid3D, *, U_B: float, U_C: float) -> "meshio.Mesh":
     c = [idx[:-1, :-1, :-1], idx[:-1, :-1, 1:], idx[:-1, 1:, 1:], idx[:-1, 1:, :-1],
          idx[1:, :-1, :-1], idx[1:, :-1, 1:], idx[1:, 1:, 1:], idx[1:, 1:, :-1]]
     hexes = np.stack(c, axis=-1).reshape(-1, 8)
-    fluid = np.broadcast_to(grid.inside, (nz, ny, nx)).ravel() & np.isfinite(grid.v_c[..., 0]).ravel()
+    fluid = np.isfinite(grid.v_c[..., 0]).ravel()  # NaN at the points in a solid (discs below capped tips)
     hexes = hexes[fluid[hexes].all(axis=1)]
     used = np.unique(hexes)
     Z, Y, X = np.meshgrid(grid.z, grid.y, grid.x, indexing="ij")

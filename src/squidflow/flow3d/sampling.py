@@ -27,21 +27,30 @@ from .surface import fluid_region
 __all__ = ["FieldGrid3D", "depth_average", "fluid_mask", "sample_grid", "sample_plane", "section_flux"]
 
 
-def fluid_mask(flow: CavityFlow3D, x, y) -> np.ndarray:
-    """(ny, nx) bool: the grid points (x[j], y[i]) in the fluid region.
+def fluid_mask(flow: CavityFlow3D, x, y, z: float | None = None) -> np.ndarray:
+    """(ny, nx) bool: the grid points (x[j], y[i]) in the fluid at height z.
+
+    The fluid region is the outline minus the cylinders' discs; above the tips of capped
+    cylinders (z > ``discretisation3d.cylinder_height``) the discs are fluid too.
 
     Parameters
     ----------
     flow : CavityFlow3D
-    x, y : (nx,), (ny,) array_like
-        Grid axes, µm.
+    x : (nx,) array_like
+        Grid axis, µm.
+    y : (ny,) array_like
+        Grid axis, µm.
+    z : float, optional
+        The height, µm; None: the region at the bottom plate (the discs solid).
 
     Returns
     -------
     (ny, nx) ndarray of bool
     """
     X, Y = np.meshgrid(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    return shapely.contains_xy(fluid_region(flow.surface.geometry), X, Y)
+    cs = flow.surface
+    above_tips = cs.cylinder_height is not None and z is not None and z > cs.cylinder_height
+    return shapely.contains_xy(fluid_region(cs.geometry, holes=not above_tips), X, Y)
 
 
 def _evaluate(flow: CavityFlow3D, points: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -73,7 +82,7 @@ def sample_plane(flow: CavityFlow3D, x, y, z: float) -> tuple[np.ndarray, np.nda
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     X, Y = np.meshgrid(x, y)
     pts = np.c_[X.ravel(), Y.ravel(), np.full(X.size, float(z))]
-    inside = fluid_mask(flow, x, y).ravel()
+    inside = fluid_mask(flow, x, y, z).ravel()
     v_c, v_b = _evaluate(flow, pts, inside)
     return v_c.reshape(len(y), len(x), 3), v_b.reshape(len(y), len(x), 3)
 
@@ -120,7 +129,8 @@ class FieldGrid3D:
     v_b : (nz, ny, nx, 3) ndarray
         The breathing field, µm/s per µm/s of U_B.
     inside : (ny, nx) ndarray of bool
-        The fluid region's mask.
+        The fluid region's mask at the bottom plate (above capped tips the discs are fluid too:
+        ``v_c`` is NaN exactly where a level's point is solid).
     """
 
     x: np.ndarray
@@ -211,7 +221,8 @@ def sample_grid(flow: CavityFlow3D, spacing: float, nz: int, *, margin: float = 
     inside = fluid_mask(flow, x, y)
     X, Y = np.meshgrid(x, y)
     pts = np.concatenate([np.c_[X.ravel(), Y.ravel(), np.full(X.size, zk)] for zk in z])
-    v_c, v_b = _evaluate(flow, pts, np.tile(inside.ravel(), len(z)))
+    fluid = np.concatenate([fluid_mask(flow, x, y, zk).ravel() for zk in z])  # above capped tips the discs too
+    v_c, v_b = _evaluate(flow, pts, fluid)
     shape = (len(z), len(y), len(x), 3)
     return FieldGrid3D(x, y, z, v_c.reshape(shape), v_b.reshape(shape), inside)
 
