@@ -43,7 +43,8 @@ from ..flow.basis import CavityFlow, _solution, build_flow, flow_kernel
 from ..geometry import build_geometry
 from ..transport.batch import simulate_batch
 
-__all__ = ["FlowPlan", "estimate_cost", "matrix_key", "oneoff_flow", "plan_flows", "prepare_flows", "solve_order"]
+__all__ = ["FlowPlan", "estimate_cost", "horizon_ratio", "matrix_key", "oneoff_flow", "plan_flows", "prepare_flows",
+           "solve_order", "wall_estimate"]
 
 #: Cache kind of the one-off basis solves.
 CACHE_KIND = "study-flow"
@@ -156,6 +157,9 @@ class FlowPlan:
     flows: dict[str, tuple[dict[str, float], int]] = field(default_factory=dict)
     matrices: dict[str, list[str]] = field(default_factory=dict)  # matrix key -> geometry hashes
     n_sets_base: int = 0
+    #: the mean over the one-off sets of their metric horizon over the nominal one (T ∝ 1/ω when
+    #: ``transport.horizon = "cycles"`` and ω is sampled): a set's cost grows with its horizon
+    horizon_ratio: float = 1.0
 
     @property
     def n_oneoff_sets(self) -> int:
@@ -191,7 +195,18 @@ def plan_flows(cfg: Config, table, samples: np.ndarray) -> FlowPlan:
         else:
             counts[gk] = counts.get(gk, 0) + 1
     plan.flows = {gk: (over_of[gk], n) for gk, n in counts.items()}
+    oneoff = np.array([seen[tuple(row[flow_cols])] != plan.base_key for row in samples])
+    plan.horizon_ratio = horizon_ratio(cfg, table, samples[oneoff])
     return plan
+
+
+def horizon_ratio(cfg: Config, table, rows: np.ndarray) -> float:
+    """The mean of T(row) / T(nominal) over ``rows`` of a study sample: ω_nominal / ω when the horizon is
+    ``horizon_cycles`` breath cycles and ω is one of the table's parameters, else 1."""
+    if cfg["transport.horizon"] != "cycles" or "omega" not in table.names or not len(rows):
+        return 1.0
+    omega = np.asarray(rows, dtype=float)[:, list(table.names).index("omega")]
+    return float(np.mean(cfg["nominal.omega"] / omega))
 
 
 def _cached(gk: str) -> bool:
@@ -205,7 +220,12 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     times its factorisation and back-solves, and one nominal set with the
     direct evaluator on it; then
 
-        estimate = (new matrices) × factorise_s + (new flows) × solve_s + (one-off sets) × set_s
+        estimate = (new matrices) × factorise_s + (new flows) × solve_s + (one-off sets) × set_s × horizon_ratio
+
+    (with GMRES on a nearby LU, ``near_s`` per new flow instead of the first two terms).  ``set_s`` is
+    the nominal set's; a set's cost grows with its horizon, so it is scaled by the plan's
+    :attr:`FlowPlan.horizon_ratio`.  The solves (``flow_seconds``) run in the driver one after the
+    other, the sets (``set_seconds``) in the workers: :func:`wall_estimate`.
     """
     todo = [gk for gk in plan.flows if not _cached(gk)]
     todo_set = set(todo)
@@ -249,17 +269,28 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     fac_s = t_fac if t_fac is not None else 0.0
     if near:  # GMRES on a nearby LU (study.flow_solver = "gmres"): every flow of a new matrix costs one
         out.update(near_s=tm["near_s"], near_iterations=tm["near_iterations"])
-        est = remaining_flows * tm["near_s"] + plan.n_oneoff_sets * t_set
+        solves = remaining_flows * tm["near_s"]
     else:
-        est = remaining_matrices * (fac_s if fac_s else 0.0) + remaining_flows * (t_solve or 0.0) \
-            + plan.n_oneoff_sets * t_set
+        solves = remaining_matrices * (fac_s if fac_s else 0.0) + remaining_flows * (t_solve or 0.0)
+    sets = plan.n_oneoff_sets * t_set * plan.horizon_ratio
+    est = solves + sets
+    out.update(flow_seconds=solves, set_seconds=sets, horizon_ratio=plan.horizon_ratio)
     if remaining_matrices and not fac_s and not near:  # the first flow shared a cached LU
         out["note"] = "factorisation time not measured (the first flow reused a cached LU)"
     out["seconds"] = est
     solve_per_flow = tm["near_s"] if near else \
         (fac_s * max(new_matrices, 1) / max(len(todo), 1) if todo else 0.0) + (t_solve or 0.0)
-    out["seconds_per_flow"] = solve_per_flow + t_set * plan.n_oneoff_sets / max(len(plan.flows), 1)
+    out["seconds_per_flow"] = solve_per_flow + t_set * plan.horizon_ratio * plan.n_oneoff_sets / max(len(plan.flows), 1)
     return out
+
+
+def wall_estimate(est: dict[str, Any], workers: int, chunks: int | None = None) -> float:
+    """The wall time of :func:`estimate_cost`'s estimate: the flow solves run one after the other in the
+    driver, the sets on min(workers, chunks) processes at once."""
+    parallel = max(1, min(int(workers), int(chunks)) if chunks is not None else int(workers))
+    if "flow_seconds" not in est:
+        return est.get("seconds", 0.0) / parallel
+    return est["flow_seconds"] + est["set_seconds"] / parallel
 
 
 def solve_order(plan: FlowPlan) -> list[str]:
@@ -312,8 +343,8 @@ def prepare_flows(cfg: Config, plan: FlowPlan, log: Callable[[str], None] = lamb
     return {"flows": total, "seconds": time.perf_counter() - t0}
 
 
-def describe_cost(est: dict[str, Any], workers: int) -> str:
-    """One line for the log."""
+def describe_cost(est: dict[str, Any], workers: int, chunks: int | None = None) -> str:
+    """One line for the log (``chunks``: the sweep's chunk files, which bound the processes at work)."""
     if not est.get("distinct_flows"):
         return "no flow-changing parameters: one flow for every set"
     parts = [f"{est['distinct_flows']} distinct flows ({est['flows_to_solve']} to solve, "
@@ -322,10 +353,13 @@ def describe_cost(est: dict[str, Any], workers: int) -> str:
         fac = f"{est['factorise_s']:.1f} s per factorisation, " if est.get("factorise_s") else ""
         if est.get("near_s"):
             fac = f"{est['near_s']:.2f} s per new matrix by GMRES on a nearby LU ({est['near_iterations']} iterations), "
+        ratio = est.get("horizon_ratio", 1.0)
+        horizon = f" × {ratio:.2f} for the sample's horizons" if ratio != 1.0 else ""
         parts.append(f"measured {fac}{(est.get('solve_s') or 0):.2f} s per back-solve pair, "
-                     f"{est['set_s']:.2f} s per set (direct evaluator)")
-        parts.append(f"estimate {est['seconds']:.0f} CPU s (~{est['seconds'] / max(workers, 1):.0f} s wall "
-                     f"on {workers} worker(s))")
+                     f"{est['set_s']:.2f} s per nominal set{horizon} (direct evaluator)")
+        busy = max(1, min(workers, chunks) if chunks is not None else workers)
+        parts.append(f"estimate {est['seconds']:.0f} CPU s (~{wall_estimate(est, workers, chunks):.0f} s wall: "
+                     f"the solves in this process, the sets on {busy} worker(s))")
     return "; ".join(parts)
 
 

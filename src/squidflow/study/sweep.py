@@ -350,7 +350,8 @@ def _prepare_flows(model: Model, cfg: Config | None, samples: np.ndarray, say, s
         f"measuring the cost on the first flow")
     est = estimate_cost(cfg, plan)
     k = spec.workers or available_cores()
-    say("cost: " + describe_cost(est, k))
+    chunks = -(-len(samples) // spec.chunk_size)
+    say("cost: " + describe_cost(est, k, chunks))
     limit = spec.max_cost_s
     if est["seconds"] > limit and not spec.allow_expensive:
         raise ValueError(f"the estimated cost of the new flow solves and sets, {est['seconds']:.0f} CPU s, is above "
