@@ -559,13 +559,15 @@ class Config(Mapping[str, Any]):
         _merge(data, _nest(overrides.items()), origin="overrides")
         return Config(data, self.preset)
 
-    def hash(self, sections: Iterable[str] | None = None) -> str:
+    def hash(self, sections: Iterable[str] | None = None, *, omit: Iterable[str] = ()) -> str:
         """SHA-256 of the canonical JSON of the given sections; it keys caches and results.
 
         Parameters
         ----------
         sections : iterable of str, optional
             Section names; all sections by default.
+        omit : iterable of str
+            Dotted keys left out (e.g. a key added later, at the value that keeps the older key).
 
         Returns
         -------
@@ -573,7 +575,8 @@ class Config(Mapping[str, Any]):
             64 hexadecimal digits.
         """
         names = list(sections) if sections is not None else list(self._data)
-        sub = {s: self._data[s] for s in names}
+        left_out = {tuple(k.split(".", 1)) for k in omit}
+        sub = {s: {k: v for k, v in self._data[s].items() if (s, k) not in left_out} for s in names}
         blob = json.dumps(sub, sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()
 

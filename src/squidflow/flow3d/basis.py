@@ -13,7 +13,6 @@ on disk, keyed by :func:`flow3d_key`.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import resource
 import time
@@ -66,11 +65,9 @@ def flow3d_key(cfg: Config, cs: CavitySurface, b_c: np.ndarray, b_b: np.ndarray)
     str
         64 hexadecimal digits.
     """
-    d3 = cfg.section("discretisation3d")
-    if d3.get("cylinder_height", 0.0) == 0.0:
-        d3.pop("cylinder_height", None)
-    blob = json.dumps({"discretisation3d": d3}, sort_keys=True, separators=(",", ":")).encode()
-    h = hashlib.sha256((cfg.geometry_hash() + hashlib.sha256(blob).hexdigest() + "|flow3d").encode())
+    spanning = cfg["discretisation3d.cylinder_height"] == 0.0
+    d3 = cfg.hash(["discretisation3d"], omit=["discretisation3d.cylinder_height"] if spanning else [])
+    h = hashlib.sha256((cfg.geometry_hash() + d3 + "|flow3d").encode())
     s = cs.surface
     for arr in (s.force_points, s.quadrature, s.weights, s.nearest, np.array([cs.eps]), b_c, b_b):
         h.update(np.ascontiguousarray(arr).tobytes())

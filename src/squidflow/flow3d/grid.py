@@ -100,7 +100,7 @@ def grid_shape(flow: CavityFlow3D, spacing: float, nz: int, margin: float) -> tu
 
 def grid_key(flow: CavityFlow3D, spacing: float, nz: int, margin: float, near: float | None = None) -> str:
     """The cache key of a grid: the flow's key, the grid's spacing, levels and margin, and how its nodes
-    were summed (``near``: the cell sum's radius in force spacings; None: the direct sum)."""
+    were summed (``near``: the cell sum's radius in cell diameters; None: the direct sum)."""
     tail = "" if near is None else f"|cells{near!r}"
     return hashlib.sha256(f"{flow.key}|grid3d|{spacing!r}|{int(nz)}|{margin!r}{tail}".encode()).hexdigest()
 
@@ -120,7 +120,7 @@ def build_grid3d(flow: CavityFlow3D, spacing: float, nz: int, margin: float, *, 
         Extent of the grid beyond the outline's bounding box, µm.
     near : float, optional
         The nodes by the cell sum (:class:`squidflow.mrs3d.cells.CellSum`), force cells within
-        ``near`` force spacings of a node summed point by point; None: the direct sum.
+        ``near`` of their diameters of a node summed point by point; None: the direct sum.
     cache : bool
         Use the on-disk cache (:class:`squidflow.cache.ArrayCache`, kind ``"grid3d"``).
     cache_dir : str or Path, optional

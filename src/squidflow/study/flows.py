@@ -42,6 +42,7 @@ from ..flow import boundary
 from ..flow.basis import CavityFlow, _solution, build_flow, flow_kernel
 from ..geometry import build_geometry
 from ..transport.batch import simulate_batch
+from ..transport.inputs import horizon
 
 __all__ = ["FlowPlan", "estimate_cost", "horizon_ratio", "matrix_key", "oneoff_flow", "plan_flows", "prepare_flows",
            "solve_order", "wall_estimate"]
@@ -176,7 +177,8 @@ def plan_flows(cfg: Config, table, samples: np.ndarray) -> FlowPlan:
     seen: dict[tuple, str] = {}
     counts: dict[str, int] = {}
     over_of: dict[str, dict[str, float]] = {}
-    for row in samples:
+    oneoff = np.zeros(len(samples), dtype=bool)
+    for r, row in enumerate(samples):
         sig = tuple(row[flow_cols])
         if sig not in seen:
             over = {k: v for k, v in table.overrides(row).items() if k.partition(".")[0] in
@@ -194,19 +196,20 @@ def plan_flows(cfg: Config, table, samples: np.ndarray) -> FlowPlan:
             plan.n_sets_base += 1
         else:
             counts[gk] = counts.get(gk, 0) + 1
+            oneoff[r] = True
     plan.flows = {gk: (over_of[gk], n) for gk, n in counts.items()}
-    oneoff = np.array([seen[tuple(row[flow_cols])] != plan.base_key for row in samples])
     plan.horizon_ratio = horizon_ratio(cfg, table, samples[oneoff])
     return plan
 
 
 def horizon_ratio(cfg: Config, table, rows: np.ndarray) -> float:
-    """The mean of T(row) / T(nominal) over ``rows`` of a study sample: ω_nominal / ω when the horizon is
-    ``horizon_cycles`` breath cycles and ω is one of the table's parameters, else 1."""
-    if cfg["transport.horizon"] != "cycles" or "omega" not in table.names or not len(rows):
+    """The mean of T(row) / T(nominal) over ``rows`` of a study sample (:func:`squidflow.transport.inputs.horizon`:
+    ω_nominal / ω when the horizon is ``horizon_cycles`` breath cycles and ω is one of the table's
+    parameters, else 1)."""
+    if "omega" not in table.names or not len(rows):
         return 1.0
     omega = np.asarray(rows, dtype=float)[:, list(table.names).index("omega")]
-    return float(np.mean(cfg["nominal.omega"] / omega))
+    return float(np.mean([horizon(cfg, w) for w in omega]) / horizon(cfg, cfg["nominal.omega"]))
 
 
 def _cached(gk: str) -> bool:
