@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Appendages with a capped tip at L < h (docs/3d-tips-draft.md): the slot of ``tests/flow3d/data/slot.toml``.
+"""Appendages with a capped tip at L < h (docs/3d.md "Appendages with a capped tip"): the slot of ``tests/flow3d/data/slot.toml``.
 
 The flow at h = 50 µm, h_f = 8 µm (the post R = 15 µm, R_eff = 14.25 µm) spanning the depth and with its
 tip at L = 30 µm: force points, solve time, no slip on the cap against the distance from its centre, the
