@@ -239,7 +239,12 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "depth": _Spec("float", 0.0, None, lo_open=True, unit=_UM, ref="§14", inf_ok=True),
         # ℓ of the rule for the speed at a height (squidflow.flow.depth.height_factor, docs/depth.md)
         "height_scale": _f(0.0, 1e5, lo_open=True, unit=_UM, ref="§14"),
-        "evaluator": _choice("grid", "direct"),
+        "evaluator": _choice("grid", "direct", "local"),
+        # the local evaluator (squidflow.fields.local): box side, near boxes on each side, series order, margin
+        "local_box": _f(0.1, 1000.0, lo_open=True, unit=_UM),
+        "local_near": _i(1, 8, unit="boxes"),
+        "local_order": _i(2, 40, unit="terms"),
+        "local_margin": _f(0.0, 1e5, unit=_UM),
         "grid_spacing": _f(0.01, 100.0, unit=_UM),
         "grid_refine1": _f(0.0, unit=_UM),
         "grid_refine2": _f(0.0, unit=_UM),
@@ -312,6 +317,7 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         "dummy": _bool(ref="§12"),
         "max_cost_s": _pos("CPU s", ref="§12"),
         "flow_solver": _choice("gmres", "lu", ref="§12"),
+        "oneoff_evaluator": _choice("local", "direct", ref="§12"),
     },
     "motility": {
         "enabled": _bool(),

@@ -6,7 +6,9 @@ one compiled integrator therefore serves every evaluator.
 
 - ``"direct"``: the exact sum over every Stokeslet (the reference);
 - ``"grid"``: cubic interpolation on a refined precomputed grid (the default;
-  ``lazy=True`` evaluates its leaves on first use, for single runs).
+  ``lazy=True`` evaluates its leaves on first use, for single runs);
+- ``"local"``: the exact sum over nearby sources plus a far-field series per box,
+  built on first use (for flows that few sets use: a study's one-off flows).
 
 Modules, bottom to top: :mod:`~squidflow.fields.base` (the interface, the kinds,
 the registry); one module per evaluator with its compiled kernel
@@ -23,6 +25,7 @@ from .direct import DirectEvaluator
 from .dispatch import basis
 from .grid import GridEvaluator
 from .linear import LinearEvaluator
+from .local import LocalEvaluator
 
-__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "GridEvaluator", "LinearEvaluator", "Packed", "basis",
+__all__ = ["EVALUATORS", "DirectEvaluator", "Evaluator", "GridEvaluator", "LinearEvaluator", "LocalEvaluator", "Packed", "basis",
            "make_evaluator", "single_threaded"]

@@ -22,6 +22,9 @@ KIND_DIRECT = 0
 KIND_GRID = 1
 KIND_LINEAR = 2
 KIND_GRID_LAZY = 3  # a grid whose leaves are evaluated on first use (single-threaded callers only)
+KIND_LOCAL = 4  # near sum plus far series per box, boxes built on first use (single-threaded callers only)
+LAZY_KINDS = (KIND_GRID_LAZY, KIND_LOCAL)
+"""The kinds whose data the kernel completes as it runs: their kernels run on one thread."""
 
 EVALUATORS: dict[str, type] = {}
 """The evaluator classes by name (``flow.evaluator``), filled by :func:`register`."""
@@ -111,10 +114,10 @@ class Evaluator:
 
 @contextlib.contextmanager
 def single_threaded(kind: int):
-    """A context in which compiled kernels run on one thread if ``kind`` is ``KIND_GRID_LAZY``.
+    """A context in which compiled kernels run on one thread if ``kind`` is in :data:`LAZY_KINDS`.
 
-    A lazily filled grid is written by whichever thread first meets a leaf, so its
-    kernels must not run in parallel; other kinds run as they are.
+    A lazily filled grid (or the local evaluator's boxes) is written by whichever thread
+    first meets a leaf, so its kernels must not run in parallel; other kinds run as they are.
 
     Parameters
     ----------
@@ -127,7 +130,7 @@ def single_threaded(kind: int):
         Sets numba's thread count to 1 for the block (and back after it) for the
         lazy grid; does nothing for the other kinds.
     """
-    if kind != KIND_GRID_LAZY:
+    if kind not in LAZY_KINDS:
         yield
         return
     n = nb.get_num_threads()

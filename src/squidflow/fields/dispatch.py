@@ -13,10 +13,11 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .base import KIND_GRID, KIND_GRID_LAZY, KIND_LINEAR, Evaluator
+from .base import KIND_GRID, KIND_GRID_LAZY, KIND_LINEAR, KIND_LOCAL, Evaluator, single_threaded
 from .direct import direct_basis
 from .grid import _interpolate, fill_leaf, grid_locate
 from .linear import linear_basis
+from .local import local_basis
 
 __all__ = ["basis", "basis_at"]
 
@@ -40,6 +41,8 @@ def basis_at(x, y, field):
             if kind == KIND_GRID_LAZY and not g[entry, 0, 0, 0] == g[entry, 0, 0, 0]:
                 fill_leaf(entry, ox, oy, dx, f, a, g)  # NaN: not evaluated yet
             return _interpolate(x, y, ox, oy, dx, entry, g)
+    elif kind == KIND_LOCAL:
+        return local_basis(x, y, f, a, g, i)
     return direct_basis(x, y, f, a)
 
 
@@ -71,5 +74,7 @@ def basis(evaluator: Evaluator, points) -> tuple[np.ndarray, np.ndarray]:
     """
     pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
     out = np.empty((len(pts), 4))
-    _basis_many(pts, evaluator.pack(), out)
+    pack = evaluator.pack()
+    with single_threaded(pack.kind):  # the local evaluator fills its boxes as it runs
+        _basis_many(pts, pack, out)
     return out[:, :2], out[:, 2:]

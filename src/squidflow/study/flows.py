@@ -37,14 +37,14 @@ import numpy as np
 from .. import mrs
 from ..cache import ArrayCache
 from ..config import FLOW_KEYS, GEOMETRY_SECTIONS, Config
-from ..fields import make_evaluator
+from ..fields import LocalEvaluator, make_evaluator
 from ..flow import boundary
 from ..flow.basis import CavityFlow, _solution, build_flow, flow_kernel
 from ..geometry import build_geometry
 from ..transport.batch import simulate_batch
 from ..transport.inputs import horizon
 
-__all__ = ["FlowPlan", "estimate_cost", "horizon_ratio", "matrix_key", "oneoff_flow", "plan_flows", "prepare_flows",
+__all__ = ["FlowPlan", "estimate_cost", "horizon_ratio", "matrix_key", "oneoff_evaluator", "oneoff_flow", "plan_flows", "prepare_flows",
            "solve_order", "wall_estimate"]
 
 #: Cache kind of the one-off basis solves.
@@ -202,6 +202,28 @@ def plan_flows(cfg: Config, table, samples: np.ndarray) -> FlowPlan:
     return plan
 
 
+def oneoff_evaluator(flow: CavityFlow, cfg: Config):
+    """The velocity evaluator of a one-off flow, by ``study.oneoff_evaluator``.
+
+    Parameters
+    ----------
+    flow : CavityFlow
+        The one-off flow.
+    cfg : Config
+        Its config.
+
+    Returns
+    -------
+    Evaluator
+        "local" (the near sum and far series of :mod:`squidflow.fields.local`) where the setting
+        asks for it and the flow's kernel allows it (2D Stokes); else the exact "direct" sum.
+    """
+    name = cfg["study.oneoff_evaluator"]
+    if name == "local" and not LocalEvaluator.supports(flow):
+        name = "direct"
+    return make_evaluator(name, flow, cfg)
+
+
 def horizon_ratio(cfg: Config, table, rows: np.ndarray) -> float:
     """The mean of T(row) / T(nominal) over ``rows`` of a study sample (:func:`squidflow.transport.inputs.horizon`:
     ω_nominal / ω when the horizon is ``horizon_cycles`` breath cycles and ω is one of the table's
@@ -220,10 +242,12 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     """Measured cost of the one-off flows of ``plan`` (CPU seconds, one process).
 
     Solves the first uncached flow (kept in the cache: the work is not lost),
-    times its factorisation and back-solves, and one nominal set with the
-    direct evaluator on it; then
+    times its factorisation and back-solves, and two nominal sets on one fresh evaluator of
+    :func:`oneoff_evaluator` (the first pays what the evaluator builds on a new flow, ``build_s`` =
+    its time less the second's, ``set_s``); then
 
-        estimate = (new matrices) × factorise_s + (new flows) × solve_s + (one-off sets) × set_s × horizon_ratio
+        estimate = (new matrices) × factorise_s + (new flows) × solve_s
+                   + ((one-off sets) × set_s + (flows) × build_s) × horizon_ratio
 
     (with GMRES on a nearby LU, ``near_s`` per new flow instead of the first two terms).  ``set_s`` is
     the nominal set's; a set's cost grows with its horizon, so it is scaled by the plan's
@@ -257,16 +281,20 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
         if tm2.get("near_s") and not tm2.get("factorise_s"):
             tm.update(near_s=tm2["near_s"], near_iterations=tm2["near_iterations"])
     near = bool(tm.get("near_s")) and cfg["study.flow_solver"] == "gmres"
-    ev = make_evaluator("direct", flow, c)
     P = np.array([[c["nominal.U_B"], c["nominal.omega"], c["nominal.U_C"], c["nominal.Y0"]]])
-    # a one-bacterium set first, so that the time below is the set's and not numba's compilation
-    simulate_batch(c.with_overrides({"transport.n_bacteria": 1}), P, flow=flow, evaluator=ev)
+    # a one-bacterium set first, so that the times below are the sets' and not numba's compilation
+    simulate_batch(c.with_overrides({"transport.n_bacteria": 1}), P, flow=flow, evaluator=oneoff_evaluator(flow, c))
+    ev = oneoff_evaluator(flow, c)  # fresh: its first set pays what the evaluator builds on a new flow
+    t0 = time.perf_counter()
+    simulate_batch(c, P, flow=flow, evaluator=ev)
+    t_first = time.perf_counter() - t0
     t0 = time.perf_counter()
     simulate_batch(c, P, flow=flow, evaluator=ev)
     t_set = time.perf_counter() - t0
+    t_build = max(0.0, t_first - t_set)  # per flow: the local evaluator's boxes (about 0 for direct)
     if t_fac is None or t_fac == 0.0:
         t_fac = None
-    out.update(factorise_s=t_fac, solve_s=t_solve, set_s=t_set)
+    out.update(factorise_s=t_fac, solve_s=t_solve, set_s=t_set, build_s=t_build, evaluator=type(ev).__name__)
     remaining_matrices = max(0, new_matrices - (n_measured if tm.get("factorise_s") or near else 0))
     remaining_flows = max(0, len(todo) - n_measured)
     fac_s = t_fac if t_fac is not None else 0.0
@@ -275,7 +303,7 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
         solves = remaining_flows * tm["near_s"]
     else:
         solves = remaining_matrices * (fac_s if fac_s else 0.0) + remaining_flows * (t_solve or 0.0)
-    sets = plan.n_oneoff_sets * t_set * plan.horizon_ratio
+    sets = (plan.n_oneoff_sets * t_set + len(plan.flows) * t_build) * plan.horizon_ratio
     est = solves + sets
     out.update(flow_seconds=solves, set_seconds=sets, horizon_ratio=plan.horizon_ratio)
     if remaining_matrices and not fac_s and not near:  # the first flow shared a cached LU
@@ -283,7 +311,7 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     out["seconds"] = est
     solve_per_flow = tm["near_s"] if near else \
         (fac_s * max(new_matrices, 1) / max(len(todo), 1) if todo else 0.0) + (t_solve or 0.0)
-    out["seconds_per_flow"] = solve_per_flow + t_set * plan.horizon_ratio * plan.n_oneoff_sets / max(len(plan.flows), 1)
+    out["seconds_per_flow"] = solve_per_flow + sets / max(len(plan.flows), 1)
     return out
 
 
@@ -358,8 +386,10 @@ def describe_cost(est: dict[str, Any], workers: int, chunks: int | None = None) 
             fac = f"{est['near_s']:.2f} s per new matrix by GMRES on a nearby LU ({est['near_iterations']} iterations), "
         ratio = est.get("horizon_ratio", 1.0)
         horizon = f" × {ratio:.2f} for the sample's horizons" if ratio != 1.0 else ""
+        name = "local" if est.get("evaluator") == "LocalEvaluator" else "direct"
+        build = f" + {est['build_s']:.2f} s per flow to build it" if est.get("build_s") and name == "local" else ""
         parts.append(f"measured {fac}{(est.get('solve_s') or 0):.2f} s per back-solve pair, "
-                     f"{est['set_s']:.2f} s per nominal set{horizon} (direct evaluator)")
+                     f"{est['set_s']:.3f} s per nominal set{build}{horizon} ({name} evaluator)")
         busy = max(1, min(workers, chunks) if chunks is not None else workers)
         parts.append(f"estimate {est['seconds']:.0f} CPU s (~{wall_estimate(est, workers, chunks):.0f} s wall: "
                      f"the solves in this process, the sets on {busy} worker(s))")

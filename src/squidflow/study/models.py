@@ -23,7 +23,7 @@ from ..fields import make_evaluator
 from ..flow.basis import build_flow
 from ..transport import PARAMETERS, TransportError
 from ..transport.batch import simulate_batch
-from .flows import oneoff_flow
+from .flows import oneoff_evaluator, oneoff_flow
 from .parameters import study_table
 
 __all__ = ["IshigamiModel", "Model", "STATUS_ERROR", "STATUS_NONFINITE", "SquidModel"]
@@ -240,7 +240,8 @@ class SquidModel(Model):
     (a continuous parameter makes every row its own group).  Rows whose
     geometry, slip or discretisation differ from the config's use a one-off
     flow (:func:`squidflow.study.flows.oneoff_flow`, solved by the driver
-    before the sweep and read from the cache) with the ``direct`` evaluator.
+    before the sweep and read from the cache) with the evaluator of
+    ``study.oneoff_evaluator`` (:func:`squidflow.study.flows.oneoff_evaluator`).
     If a batch raises (e.g. a start point of some Y0 lies outside the cavity),
     its rows are run one at a time so that only the offending sets fail
     (status :data:`STATUS_ERROR`, the error as message).  ``seconds`` is the
@@ -403,7 +404,7 @@ class SquidModel(Model):
                         for r in rows:
                             out["message"][r] = f"{type(exc).__name__}: {exc}"
                         continue
-                    ev = make_evaluator("direct", flow, cfg)
+                    ev = oneoff_evaluator(flow, cfg)
                 self._run(cfg, P, rows_a, out, flow, ev, arr)
         out["seconds"] = np.full(n, (time.perf_counter() - t0) / max(n, 1))
         return out

@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 
 from ..config import Config
-from ..fields import Evaluator
+from ..fields import Evaluator, single_threaded
 from ..flow import breathing
 from ..flow.basis import CavityFlow
 from . import integrator as I
@@ -91,12 +91,16 @@ def simulate_batch(
     if tr["integration"] == "coupled":  # sampled counters on the fly: no positions kept
         pos = np.zeros((n_sets, nb_, 0, 2))
         bad = np.full(n_sets, -1, dtype=np.int64)
-        _coupled_sets(starts, params4, field, contact, control, metrics, pos, ev_buf, res_f, res_i, bad, not sampled)
+        with single_threaded(field.kind):  # an evaluator filled as it runs is written by one thread
+            _coupled_sets(starts, params4, field, contact, control, metrics, pos, ev_buf, res_f, res_i, bad,
+                          not sampled)
     else:
         task_params = np.repeat(params4, nb_, axis=0)
         pos = np.zeros((n_sets * nb_, 0, 2))
-        I.integrate_tasks(starts.reshape(-1, 2), task_params, field, contact, control, metrics, False, pos,
-                          ev_buf.reshape(n_sets * nb_, 0), res_f.reshape(-1, 3), res_i.reshape(-1, 6), not sampled)
+        with single_threaded(field.kind):
+            I.integrate_tasks(starts.reshape(-1, 2), task_params, field, contact, control, metrics, False, pos,
+                              ev_buf.reshape(n_sets * nb_, 0), res_f.reshape(-1, 3), res_i.reshape(-1, 6),
+                              not sampled)
 
     dt = met["sample_interval"]
     if sampled:  # the integrator's on-the-fly counters (both modes)
