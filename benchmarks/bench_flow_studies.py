@@ -1,15 +1,24 @@
-"""Per-flow solve of a study's one-off flows: a new LU each against GMRES on the previous flow's LU.
+"""Per-flow solve and per-set evaluation of a study's one-off flows, side by side with today's methods.
 
     python benchmarks/bench_flow_studies.py [--rho 30] [--flows 8] [--param geometry.pair_axis_angle=0.75:0.9]
-        [--param flow.depth=150:400]
+        [--param flow.depth=150:400] [--part solve|evaluation|both] [--sets-per-flow 4]
+
+**Solve** (``--part solve``):
 
 Draws ``--flows`` parameter values (uniform in each range, seeded), orders them as the study driver
 does (``squidflow.study.flows.solve_order``) and solves every flow twice, side by side in one run:
 ``lu`` (assemble + LU + two back-solves) and ``gmres`` (the first flow by LU, then each by GMRES
 preconditioned with the LU before it, ``study.flow_solver = "gmres"``).  Prints the time per flow of
 each, their ratio, the GMRES iterations and the largest relative difference of the two basis fields
-at the start line (the solutions agree to the solver's tolerance).  Timings are wall times from
-``time.perf_counter``; state the machine and its load beside them.
+at the start line (the solutions agree to the solver's tolerance).
+
+**Evaluation** (``--part evaluation``): on one one-off flow (the pair axis angle turned by 0.05 rad,
+the paper preset at ``--rho``), ``--sets-per-flow`` sets of the committed paper study table, one
+after the other on one thread (what a study worker runs), by the exact ``direct`` sum and by the
+``local`` evaluator (fresh: its first set builds the boxes it needs), against the batch on the base
+flow's cached ``grid``: CPU seconds per set, the boxes built, and the largest difference of τ_tot
+and τ_max from the direct sum's.  Timings are CPU times of this process (``time.process_time``);
+state the machine and its load beside them.
 """
 
 from __future__ import annotations
@@ -30,7 +39,13 @@ def main(argv=None) -> int:
     ap.add_argument("--flows", type=int, default=8)
     ap.add_argument("--param", action="append", default=None, metavar="KEY=LO:HI")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--part", choices=("solve", "evaluation", "both"), default="both")
+    ap.add_argument("--sets-per-flow", type=int, default=4)
     args = ap.parse_args(argv)
+    if args.part in ("evaluation", "both"):
+        evaluation(args.rho, args.sets_per_flow)
+    if args.part == "evaluation":
+        return 0
     params = args.param or ["geometry.pair_axis_angle=0.75:0.9", "flow.depth=150:400"]
 
     from squidflow.config import load_config
@@ -80,6 +95,57 @@ def main(argv=None) -> int:
           f"({gm_rest / lu_rest:.2f}x); totals {tot['lu']:.1f} s and {tot['gmres']:.1f} s")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
     return 0
+
+
+def evaluation(rho: float, n_sets: int) -> None:
+    """Per-set cost on a one-off flow: direct, local (boxes built on first use), and the cached grid's batch."""
+    import numba as nb
+    import pandas as pd
+
+    from squidflow.config import load_config
+    from squidflow.fields import make_evaluator
+    from squidflow.flow.basis import build_flow
+    from squidflow.study import flows as F
+    from squidflow.transport import simulate_batch
+
+    nb.set_num_threads(1)
+    base = load_config("paper", overrides={"discretisation.rho": rho})
+    cfg = base.with_overrides({"geometry.pair_axis_angle": base["geometry.pair_axis_angle"] + 0.05})
+    root = os.path.join(os.path.dirname(__file__), "..", "docs", "results", "paper", "sweep", "results.parquet")
+    P = pd.read_parquet(root)[["U_B", "omega", "U_C", "Y0"]].to_numpy()[:n_sets]
+    flow = F.oneoff_flow(cfg, base)
+    grid_flow = build_flow(base)
+    grid = make_evaluator("grid", grid_flow, base)
+    warm = cfg.with_overrides({"transport.n_bacteria": 1})
+    for ev in (make_evaluator("direct", flow, cfg), make_evaluator("local", flow, cfg)):  # compile first
+        simulate_batch(warm, P[:1], flow=flow, evaluator=ev)
+    simulate_batch(base, P[:1], flow=grid_flow, evaluator=grid)
+    out = {}
+    for name in ("direct", "local"):
+        ev = make_evaluator(name, flow, cfg)
+        times, res = [], []
+        for k in range(n_sets):
+            t0 = time.process_time()
+            res.append(simulate_batch(cfg, P[k:k + 1], flow=flow, evaluator=ev))
+            times.append(time.process_time() - t0)
+        out[name] = (times, res, getattr(ev, "boxes_built", 0))
+    t0 = time.process_time()
+    for _ in range(3):
+        simulate_batch(base, P, flow=grid_flow, evaluator=grid)
+    t_grid = (time.process_time() - t0) / 3 / n_sets
+    print(f"\nper-set evaluation on a one-off flow (rho = {rho:g}, {n_sets} sets of the committed table, one thread, "
+          f"load average {os.getloadavg()[0]:.1f}):")
+    print(f"  grid batch on the base flow's cached grid: {t_grid * 1e3:.2f} ms per set")
+    td = out["direct"][0]
+    print(f"  direct: {np.mean(td) * 1e3:.0f} ms per set ({np.mean(td) / t_grid:.0f}x the grid batch)")
+    tl, rl, boxes = out["local"]
+    mean = np.mean(tl)
+    print(f"  local: first set {tl[0] * 1e3:.0f} ms (builds its boxes), then {np.mean(tl[1:]) * 1e3:.1f} ms per set; "
+          f"{boxes} boxes; mean over the {n_sets} sets {mean * 1e3:.1f} ms ({mean / t_grid:.1f}x the grid batch, "
+          f"{np.mean(td) / mean:.0f}x faster than direct)")
+    dt = max(abs(a.tau_tot_s[0] - b.tau_tot_s[0]) / b.tau_tot_s[0] for a, b in zip(rl, out["direct"][1]))
+    dm = max(abs(a.tau_max_s[0] - b.tau_max_s[0]) / b.tau_max_s[0] for a, b in zip(rl, out["direct"][1]))
+    print(f"  local vs direct: largest relative difference tau_tot {dt:.1e}, tau_max {dm:.1e}")
 
 
 if __name__ == "__main__":
