@@ -44,7 +44,7 @@ from ..geometry import build_geometry
 from ..transport.batch import simulate_batch
 from ..transport.inputs import horizon
 
-__all__ = ["FlowPlan", "estimate_cost", "horizon_ratio", "matrix_key", "oneoff_evaluator", "oneoff_flow", "plan_flows", "prepare_flows",
+__all__ = ["FlowPlan", "estimate_cost", "horizon_ratio", "matrix_key", "oneoff_evaluator", "oneoff_flow", "plan_flows", "prepare_flows", "solve_matrix_group",
            "solve_order", "wall_estimate"]
 
 #: Cache kind of the one-off basis solves.
@@ -96,29 +96,71 @@ def _preconditioner(geom, kernel: tuple[str, float, bool], base: Config | None):
 
 
 def _solve_basis(cfg: Config, geom, base: Config | None, b_c, b_b) -> tuple[Any, Any, dict[str, float]]:
-    """The two basis solves of a one-off flow: back-solves on a shared LU when the matrix is one already
-    factorised, GMRES preconditioned by a nearby LU (``study.flow_solver = "gmres"``) when that
-    converges within ``NEAR_MAX_ITER`` iterations, else a new LU (which then preconditions the next)."""
+    """The two basis solves of a one-off flow (:func:`_solve_many` of its two boundary velocities)."""
+    (sol_c, sol_b), tm = _solve_many(cfg, geom, base, [b_c, b_b])
+    return sol_c, sol_b, tm
+
+
+def _solve_many(cfg: Config, geom, base: Config | None, velocities) -> tuple[list, dict[str, float]]:
+    """Solves of one system matrix for several boundary velocities: back-solves on a shared LU when the
+    matrix is one already factorised, GMRES preconditioned by a nearby LU (``study.flow_solver =
+    "gmres"``) when that converges within ``NEAR_MAX_ITER`` iterations, else a new LU (which then
+    preconditions the next)."""
     blob, alpha, free = flow_kernel(cfg)
     tm = {"factorise_s": 0.0, "solve_s": 0.0, "near_s": 0.0, "near_iterations": 0}
     if matrix_key(cfg) not in _FAC and cfg["study.flow_solver"] == "gmres":
         near = _preconditioner(geom, (blob, alpha, free), base)
         if near is not None and matrix_key(cfg) not in _FAC:  # (the base's own matrix: back-solves)
             t0 = time.perf_counter()
-            res = mrs.system.solve_near_system(geom.points, geom.eps, blob, free, alpha, [b_c, b_b], near,
+            res = mrs.system.solve_near_system(geom.points, geom.eps, blob, free, alpha, list(velocities), near,
                                                NEAR_RTOL, NEAR_MAX_ITER)
             tm["near_s"] = time.perf_counter() - t0
             tm["near_iterations"] = int(sum(res.iterations))
             if res.converged:
-                return res.solutions[0], res.solutions[1], tm
+                return list(res.solutions), tm
     t0 = time.perf_counter()
     had = matrix_key(cfg) in _FAC
     fac = _factorisation(cfg, geom, base)
     t1 = time.perf_counter()
-    sol_c, sol_b = fac.solve(b_c), fac.solve(b_b)
+    sols = [fac.solve(b) for b in velocities]
     tm["factorise_s"] = 0.0 if had else t1 - t0
     tm["solve_s"] = time.perf_counter() - t1
-    return sol_c, sol_b, tm
+    return sols, tm
+
+
+def _arrays(sol_c, sol_b) -> dict[str, np.ndarray]:
+    """What the basis cache keeps of a flow: both force sets and rigid unknowns."""
+    return {"forces_c": sol_c.forces, "forces_b": sol_b.forces,
+            "rigid_c": np.r_[sol_c.translation, sol_c.rotation], "rigid_b": np.r_[sol_b.translation, sol_b.rotation]}
+
+
+def solve_matrix_group(cfgs, base: Config | None = None, *, timings: dict | None = None) -> int:
+    """Solve and cache the uncached flows among ``cfgs``, which share one system matrix (they differ in
+    the slip only, :func:`matrix_key`): one assembly, the breathing field once (it does not depend on
+    the slip) and the cilia field of each flow, in one call of :func:`_solve_many`.  The results are
+    those of :func:`oneoff_flow` for each flow, bit for bit (unless GMRES fails on one of them: then the
+    new LU solves them all).  Returns the number of flows solved."""
+    todo = []
+    for c in cfgs:
+        geom = build_geometry(c)
+        arrays = ArrayCache(CACHE_KIND, c.geometry_hash()).load("basis")
+        if arrays is None or arrays["forces_c"].shape != geom.points.shape:
+            todo.append((c, geom))
+    if not todo:
+        return 0
+    keys = {matrix_key(c) for c, _ in todo}
+    if len(keys) != 1:
+        raise ValueError(f"solve_matrix_group: the flows have {len(keys)} different system matrices; expected one")
+    c0, g0 = todo[0]
+    _, alpha, _ = flow_kernel(c0)
+    b_b = boundary.inlet_boundary(g0, alpha)
+    b_cs = [boundary.cilia_boundary(g, c["cilia.slip_offset"]) for c, g in todo]
+    sols, tm = _solve_many(c0, g0, base, [b_b, *b_cs])
+    for (c, _), sol_c in zip(todo, sols[1:]):
+        ArrayCache(CACHE_KIND, c.geometry_hash()).store("basis", _arrays(sol_c, sols[0]))
+    if timings is not None:
+        timings.update(tm)
+    return len(todo)
 
 
 def oneoff_flow(cfg: Config, base: Config | None = None, *, timings: dict | None = None):
@@ -139,9 +181,7 @@ def oneoff_flow(cfg: Config, base: Config | None = None, *, timings: dict | None
     status = "hit" if arrays is not None else "miss"
     if arrays is None:
         sol_c, sol_b, tm = _solve_basis(cfg, geom, base, b_c, b_b)
-        arrays = {"forces_c": sol_c.forces, "forces_b": sol_b.forces,
-                  "rigid_c": np.r_[sol_c.translation, sol_c.rotation],
-                  "rigid_b": np.r_[sol_b.translation, sol_b.rotation]}
+        arrays = _arrays(sol_c, sol_b)
         store.store("basis", arrays)
         if timings is not None:
             timings.update(tm)
@@ -298,9 +338,9 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     remaining_matrices = max(0, new_matrices - (n_measured if tm.get("factorise_s") or near else 0))
     remaining_flows = max(0, len(todo) - n_measured)
     fac_s = t_fac if t_fac is not None else 0.0
-    if near:  # GMRES on a nearby LU (study.flow_solver = "gmres"): every flow of a new matrix costs one
+    if near:  # GMRES on a nearby LU (study.flow_solver = "gmres"), a matrix's flows in one solve
         out.update(near_s=tm["near_s"], near_iterations=tm["near_iterations"])
-        solves = remaining_flows * tm["near_s"]
+        solves = _grouped_solves(plan, tm["near_s"], t_solve or 0.0)
     else:
         solves = remaining_matrices * (fac_s if fac_s else 0.0) + remaining_flows * (t_solve or 0.0)
     sets = (plan.n_oneoff_sets * t_set + len(plan.flows) * t_build) * plan.horizon_ratio
@@ -313,6 +353,22 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
         (fac_s * max(new_matrices, 1) / max(len(todo), 1) if todo else 0.0) + (t_solve or 0.0)
     out["seconds_per_flow"] = solve_per_flow + sets / max(len(plan.flows), 1)
     return out
+
+
+def _grouped_solves(plan: FlowPlan, near_s: float, pair_s: float) -> float:
+    """The solves left of ``plan`` when each matrix's flows are solved together (:func:`solve_matrix_group`).
+
+    ``near_s`` is a measured GMRES solve of one flow: an assembly and two right-hand sides, taken as a
+    third each, so a new matrix with s uncached flows costs (2 + s) near_s / 3 (the breathing field
+    once, the cilia field of each); on a matrix already factorised, (s + 1) back-solves of
+    ``pair_s`` / 2."""
+    unit = near_s / 3.0
+    total = 0.0
+    for mk, gks in plan.matrices.items():
+        left = sum(1 for g in gks if not _cached(g))
+        if left:
+            total += (left + 1) * pair_s / 2.0 if mk in _FAC else (2 + left) * unit
+    return total
 
 
 def wall_estimate(est: dict[str, Any], workers: int, chunks: int | None = None) -> float:
@@ -360,15 +416,14 @@ def solve_order(plan: FlowPlan) -> list[str]:
 
 
 def prepare_flows(cfg: Config, plan: FlowPlan, log: Callable[[str], None] = lambda m: None) -> dict[str, Any]:
-    """Solve and cache every distinct one-off flow of ``plan`` (grouped so each matrix is factorised once)."""
+    """Solve and cache every distinct one-off flow of ``plan``: matrix by matrix in :func:`solve_order`, the
+    flows of each matrix together (:func:`solve_matrix_group`: one assembly, the breathing field once)."""
     t0 = time.perf_counter()
     done = 0
     total = len(plan.flows)
-    for mk in solve_order(plan):
-        for gk in plan.matrices[mk]:
-            if not _cached(gk):
-                oneoff_flow(cfg.with_overrides(plan.flows[gk][0]), cfg)
-            done += 1
+    for mk in solve_order(plan):  # the flows of one matrix in one solve (solve_matrix_group)
+        solve_matrix_group([cfg.with_overrides(plan.flows[gk][0]) for gk in plan.matrices[mk]], cfg)
+        done += len(plan.matrices[mk])
         log(f"flows: {done} of {total} ready ({time.perf_counter() - t0:.0f} s)")
     _FAC.clear()
     return {"flows": total, "seconds": time.perf_counter() - t0}
