@@ -1,7 +1,8 @@
 """Per-flow solve and per-set evaluation of a study's one-off flows, side by side with today's methods.
 
     python benchmarks/bench_flow_studies.py [--rho 30] [--flows 8] [--param geometry.pair_axis_angle=0.75:0.9]
-        [--param flow.depth=150:400] [--part solve|evaluation|both] [--sets-per-flow 4]
+        [--param flow.depth=150:400] [--part solve|evaluation|both|boxes] [--sets-per-flow 4]
+    python benchmarks/bench_flow_studies.py --part subset --study DIR [--subset 32]
 
 **Solve** (``--part solve``):
 
@@ -19,6 +20,17 @@ after the other on one thread (what a study worker runs), by the exact ``direct`
 flow's cached ``grid``: CPU seconds per set, the boxes built, and the largest difference of τ_tot
 and τ_max from the direct sum's.  Timings are CPU times of this process (``time.process_time``);
 state the machine and its load beside them.
+
+**Subset** (``--part subset --study DIR``): a finished sweep with flow-changing settings run with
+``study.oneoff_evaluator = "local"``: ``--subset`` random rows of its ``results.parquet`` again with
+the exact ``direct`` sum (the flows come from the cache, or are solved), and the differences of
+τ_tot and τ_max, against the tolerance effect of the nominal set (rtol and atol 10× tighter) on the
+first of those flows.
+
+**Boxes** (``--part boxes``): the local evaluator's box side L, near boxes m and order p, on the
+nominal paper flow: one set on a fresh evaluator, three more, the same three again (all boxes
+built), and the largest error at random cavity points (≥ 2 µm from every Stokeslet) against the
+direct sum, relative to the largest speed of each field.
 """
 
 from __future__ import annotations
@@ -39,9 +51,19 @@ def main(argv=None) -> int:
     ap.add_argument("--flows", type=int, default=8)
     ap.add_argument("--param", action="append", default=None, metavar="KEY=LO:HI")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--part", choices=("solve", "evaluation", "both"), default="both")
+    ap.add_argument("--part", choices=("solve", "evaluation", "both", "boxes", "subset"), default="both")
     ap.add_argument("--sets-per-flow", type=int, default=4)
+    ap.add_argument("--study", type=str, default=None, help="a finished sweep folder (--part subset)")
+    ap.add_argument("--subset", type=int, default=32)
     args = ap.parse_args(argv)
+    if args.part == "subset":
+        if not args.study:
+            ap.error("--part subset needs --study DIR")
+        subset(args.study, args.subset, args.seed)
+        return 0
+    if args.part == "boxes":
+        boxes(args.rho)
+        return 0
     if args.part in ("evaluation", "both"):
         evaluation(args.rho, args.sets_per_flow)
     if args.part == "evaluation":
@@ -95,6 +117,97 @@ def main(argv=None) -> int:
           f"({gm_rest / lu_rest:.2f}x); totals {tot['lu']:.1f} s and {tot['gmres']:.1f} s")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
     return 0
+
+
+def subset(study: str, n: int, seed: int) -> None:
+    """Random rows of a finished sweep again with the direct evaluator: the local evaluator's difference."""
+    import pandas as pd
+
+    from squidflow.config import load_config
+    from squidflow.study.models import SquidModel
+    from squidflow.transport import simulate_batch
+
+    folder = os.path.abspath(study)
+    table = pd.read_parquet(os.path.join(folder, "results.parquet"))
+    cfg = load_config(load_config_preset(folder), os.path.join(folder, "config.toml"))
+    model = SquidModel(cfg.with_overrides({"study.oneoff_evaluator": "direct"}))
+    rows = np.sort(np.random.default_rng(seed).choice(len(table), size=min(n, len(table)), replace=False))
+    X = table[list(model.names)].to_numpy()[rows]
+    t0 = time.perf_counter()
+    ref = model.evaluate(X)
+    dt = time.perf_counter() - t0
+    out = {}
+    for col in ("tau_tot_s", "tau_max_s"):
+        got = table[col].to_numpy()[rows]
+        d = np.abs(got - ref[col])
+        out[col] = (float(d.mean()), float(d.max()), float(np.max(d / np.abs(ref[col]))))
+    # the tolerance effect on the nominal set of the first row's flow (the random-set gate's yardstick)
+    from squidflow.study.flows import oneoff_flow
+    over = model.table.overrides(X[0])
+    c = cfg.with_overrides(over)
+    flow = oneoff_flow(c, cfg)
+    from squidflow.fields import make_evaluator
+    ev = make_evaluator("direct", flow, c)
+    Pn = model.batch_params(X[:1])
+    a = simulate_batch(c, Pn, flow=flow, evaluator=ev)
+    tight = c.with_overrides({"transport.rtol": c["transport.rtol"] / 10, "transport.atol": c["transport.atol"] / 10})
+    b = simulate_batch(tight, Pn, flow=flow, evaluator=make_evaluator("direct", flow, tight))
+    tol = {"tau_tot_s": abs(a.tau_tot_s[0] - b.tau_tot_s[0]), "tau_max_s": abs(a.tau_max_s[0] - b.tau_max_s[0])}
+    print(f"\n{len(rows)} random rows of {folder} again with the direct evaluator ({dt:.0f} s):")
+    for col, (mean, mx, rel) in out.items():
+        print(f"  {col}: mean |local - direct| {mean:.2e} s, max {mx:.2e} s (max relative {rel:.1e}); "
+              f"tolerance effect (10x tighter rtol, atol) on row {rows[0]}: {tol[col]:.2e} s")
+
+
+def load_config_preset(folder: str) -> str:
+    """The preset a sweep folder's manifest records."""
+    import json
+
+    with open(os.path.join(folder, "manifest.json")) as fh:
+        return json.load(fh).get("preset", "paper")
+
+
+def boxes(rho: float) -> None:
+    """The local evaluator's cost and error against its box side, near boxes and order."""
+    import numba as nb
+    import pandas as pd
+    from scipy.spatial import cKDTree
+
+    from squidflow.config import load_config
+    from squidflow.fields import basis, make_evaluator
+    from squidflow.flow.basis import build_flow
+    from squidflow.transport import simulate_batch
+
+    nb.set_num_threads(1)
+    cfg0 = load_config("paper", overrides={"discretisation.rho": rho})
+    flow = build_flow(cfg0)
+    root = os.path.join(os.path.dirname(__file__), "..", "docs", "results", "paper", "sweep", "results.parquet")
+    P = pd.read_parquet(root)[["U_B", "omega", "U_C", "Y0"]].to_numpy()[:4]
+    direct = make_evaluator("direct", flow, cfg0)
+    src = direct.a[:, :2]
+    pts = np.random.default_rng(0).uniform(src.min(0), src.max(0), (4000, 2))
+    pts = pts[cKDTree(src).query(pts)[0] >= 2.0]
+    ref = np.hstack(basis(direct, pts))
+    scale = np.abs(ref).reshape(-1, 2, 2).max(axis=(0, 2))
+    simulate_batch(cfg0, P[:1], flow=flow, evaluator=make_evaluator("local", flow, cfg0))  # compile
+    print(f"\nlocal evaluator: box side L, near boxes m, order p (rho = {rho:g}, one thread, "
+          f"load average {os.getloadavg()[0]:.1f}; {len(pts)} random points)")
+    for L, m, p in ((12, 2, 10), (16, 2, 12), (24, 2, 10), (32, 2, 10), (32, 1, 16)):
+        cfg = cfg0.with_overrides({"flow.local_box": float(L), "flow.local_near": m, "flow.local_order": p})
+        loc = make_evaluator("local", flow, cfg)
+        t0 = time.process_time()
+        simulate_batch(cfg, P[:1], flow=flow, evaluator=loc)
+        first = time.process_time() - t0
+        n_first = loc.boxes_built
+        t0 = time.process_time()
+        simulate_batch(cfg, P[1:], flow=flow, evaluator=loc)
+        nxt = (time.process_time() - t0) / 3
+        t0 = time.process_time()
+        simulate_batch(cfg, P[1:], flow=flow, evaluator=loc)
+        warm = (time.process_time() - t0) / 3
+        err = (np.abs(np.hstack(basis(loc, pts)) - ref).reshape(-1, 2, 2).max(axis=(0, 2)) / scale)
+        print(f"  L = {L} µm, m = {m}, p = {p}: first set {first * 1e3:.0f} ms ({n_first} boxes), next sets "
+              f"{nxt * 1e3:.1f} ms, all boxes built {warm * 1e3:.1f} ms; error v_c {err[0]:.1e}, v_b {err[1]:.1e}")
 
 
 def evaluation(rho: float, n_sets: int) -> None:
