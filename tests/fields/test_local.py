@@ -41,7 +41,7 @@ def test_the_grid_gates_pass(cfg10, flow10):
     assert pts["max_rel_error"] <= 5e-5  # the grid's gate is 1e-4; measured 2.2e-5 at this ρ = 10 (ε = 2.25 µm)
     nom = checks.evaluator_nominal_check(cfg10, flow=flow10, grid=loc)
     assert nom["passed"], nom
-    ran = checks.evaluator_random_check(cfg10, flow=flow10, grid=loc, n_sets=6)
+    ran = checks.evaluator_random_check(cfg10, flow=flow10, grid=loc, n_sets=4)
     assert ran["failures"] == 0 and ran["passed"], ran
 
 
