@@ -12,16 +12,6 @@ from squidflow.fields import GridEvaluator, basis, make_evaluator
 
 
 @pytest.fixture(scope="module")
-def cfg10():
-    return load_config("paper", overrides={"discretisation.rho": 10.0, "transport.n_bacteria": 10})
-
-
-@pytest.fixture(scope="module")
-def flow10(cfg10):
-    return build_flow(cfg10)
-
-
-@pytest.fixture(scope="module")
 def grid10(cfg10, flow10):
     return make_evaluator("grid", flow10, cfg10)
 

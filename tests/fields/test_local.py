@@ -7,22 +7,11 @@ import numpy as np
 import pytest
 
 from squidflow import checks
-from squidflow.config import load_config
 from squidflow.fields import LocalEvaluator, basis, make_evaluator
 from squidflow.fields.local import far_kernel_error
 from squidflow.flow import build_flow
 from squidflow.study.flows import oneoff_evaluator
 from squidflow.transport import simulate_batch
-
-
-@pytest.fixture(scope="module")
-def cfg10():
-    return load_config("paper", overrides={"discretisation.rho": 10.0, "transport.n_bacteria": 10})
-
-
-@pytest.fixture(scope="module")
-def flow10(cfg10):
-    return build_flow(cfg10)
 
 
 def _rel_error(ev, direct, pts):

@@ -18,20 +18,10 @@ N_DIRECT = 9
 
 
 @nb.njit(inline="always", cache=True)
-def direct_basis(x, y, f, a):
-    """(v_c, v_b) at one point by direct summation.
-
-    ``a`` is (N, 6): x, y, f_c (2), f_b (2); ``f`` holds eps, blob id, the
-    rigid unknowns (U0_c, Ω_c, U0_b, Ω_b) of the two basis solves and the Brinkman α.
-    """
-    eps = f[0]
-    blob = int(f[1])
-    alpha = f[8]
-    cx = 0.0
-    cy = 0.0
-    bx = 0.0
-    by = 0.0
-    for i in range(a.shape[0]):
+def source_sum(x, y, a, lo, hi, eps, blob, alpha, cx, cy, bx, by):
+    """Σ (A f + B (f·d) d) of both basis solves' forces over sources ``a[lo:hi]``, added to
+    (cx, cy, bx, by) in source order (without the 1/4π and the rigid terms)."""
+    for i in range(lo, hi):
         dx = x - a[i, 0]
         dy = y - a[i, 1]
         A, B = velocity_coefficients(dx * dx + dy * dy, eps, blob, alpha)
@@ -41,6 +31,17 @@ def direct_basis(x, y, f, a):
         cy += uy
         bx += vx
         by += vy
+    return cx, cy, bx, by
+
+
+@nb.njit(inline="always", cache=True)
+def direct_basis(x, y, f, a):
+    """(v_c, v_b) at one point by direct summation.
+
+    ``a`` is (N, 6): x, y, f_c (2), f_b (2); ``f`` holds eps, blob id, the
+    rigid unknowns (U0_c, Ω_c, U0_b, Ω_b) of the two basis solves and the Brinkman α.
+    """
+    cx, cy, bx, by = source_sum(x, y, a, 0, a.shape[0], f[0], int(f[1]), f[8], 0.0, 0.0, 0.0, 0.0)
     # u = Σ S f − U0 − Ω (−y, x)
     cx = cx * _INV4PI - f[2] + f[4] * y
     cy = cy * _INV4PI - f[3] - f[4] * x

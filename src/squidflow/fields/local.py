@@ -47,8 +47,7 @@ import numba as nb
 import numpy as np
 
 from .base import KIND_LOCAL, Evaluator, Packed, register
-from .direct import N_DIRECT, DirectEvaluator, direct_basis
-from ..mrs.kernels import stokeslet_term, velocity_coefficients
+from .direct import N_DIRECT, DirectEvaluator, direct_basis, source_sum
 
 __all__ = ["LocalEvaluator", "far_kernel_error", "local_basis", "local_settings"]
 
@@ -207,16 +206,7 @@ def local_basis(x, y, f, a, g, i):
     for jy in range(max(by - m, 0), min(by + m, nby - 1) + 1):
         lo = i[0, nbox + jy * nbx + max(bx - m, 0)]
         hi = i[0, nbox + jy * nbx + min(bx + m, nbx - 1) + 1]
-        for j in range(lo, hi):
-            dx = x - a[j, 0]
-            dy = y - a[j, 1]
-            A, B = velocity_coefficients(dx * dx + dy * dy, eps, blob, alpha)
-            ux, uy = stokeslet_term(A, B, dx, dy, a[j, 2], a[j, 3])
-            vx, vy = stokeslet_term(A, B, dx, dy, a[j, 4], a[j, 5])
-            cx += ux
-            cy += uy
-            qx += vx
-            qy += vy
+        cx, cy, qx, qy = source_sum(x, y, a, lo, hi, eps, blob, alpha, cx, cy, qx, qy)
     u = complex(x - (x0 + (bx + 0.5) * L), y - (y0 + (by + 0.5) * L))
     e2 = eps * eps
     Vc = _far(u, g, slot, 0, p, e2)
