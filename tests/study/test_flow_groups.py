@@ -68,9 +68,9 @@ def test_grouped_solve_estimate_counts_the_breathing_field_once(cfgs, tmp_path, 
         plan.flows[c.geometry_hash()] = ({}, 1)
     plan.matrices[mk] = [c.geometry_hash() for c in slips]
     F._FAC.clear()
-    assert F._grouped_solves(plan, 3.0, 0.5) == pytest.approx(4.0)
+    assert F._grouped_solves(plan, set(plan.flows), 3.0, 0.5) == pytest.approx(4.0)
     F._FAC[mk] = object()
     try:
-        assert F._grouped_solves(plan, 3.0, 0.5) == pytest.approx(0.75)
+        assert F._grouped_solves(plan, set(plan.flows), 3.0, 0.5) == pytest.approx(0.75)
     finally:
         F._FAC.clear()

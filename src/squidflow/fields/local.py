@@ -81,7 +81,7 @@ def far_kernel_error(r_over_eps: float) -> tuple[float, float]:
 
 
 @nb.njit(cache=True)
-def _fill_box(b, slot, f, a, g, i):
+def _fill_box(b, slot, f, a, g):
     """The far moments of box ``b`` into ``g[slot]``: every source outside its (2m + 1)² near boxes."""
     x0 = f[_X0]
     y0 = f[_Y0]
@@ -190,7 +190,7 @@ def local_basis(x, y, f, a, g, i):
         slot = i[0, 2 * nbox + 1]  # the next free slot
         if slot >= int(f[_CAP]):
             return direct_basis(x, y, f, a)
-        _fill_box(b, slot, f, a, g, i)
+        _fill_box(b, slot, f, a, g)
         i[0, b] = slot
         i[0, 2 * nbox + 1] = slot + 1
     m = int(f[_M])

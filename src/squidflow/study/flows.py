@@ -128,6 +128,14 @@ def _solve_many(cfg: Config, geom, base: Config | None, velocities) -> tuple[lis
     return sols, tm
 
 
+def _cached_basis(cfg: Config, geom) -> dict[str, np.ndarray] | None:
+    """The cached basis arrays of ``cfg``'s flow, or None (none, or of another number of points)."""
+    arrays = ArrayCache(CACHE_KIND, cfg.geometry_hash()).load("basis")
+    if arrays is not None and arrays["forces_c"].shape != geom.points.shape:
+        return None
+    return arrays
+
+
 def _arrays(sol_c, sol_b) -> dict[str, np.ndarray]:
     """What the basis cache keeps of a flow: both force sets and rigid unknowns."""
     return {"forces_c": sol_c.forces, "forces_b": sol_b.forces,
@@ -143,8 +151,7 @@ def solve_matrix_group(cfgs, base: Config | None = None, *, timings: dict | None
     todo = []
     for c in cfgs:
         geom = build_geometry(c)
-        arrays = ArrayCache(CACHE_KIND, c.geometry_hash()).load("basis")
-        if arrays is None or arrays["forces_c"].shape != geom.points.shape:
+        if _cached_basis(c, geom) is None:
             todo.append((c, geom))
     if not todo:
         return 0
@@ -174,15 +181,12 @@ def oneoff_flow(cfg: Config, base: Config | None = None, *, timings: dict | None
     b_c = boundary.cilia_boundary(geom, cfg["cilia.slip_offset"])
     b_b = boundary.inlet_boundary(geom, alpha)
     key = cfg.geometry_hash()
-    store = ArrayCache(CACHE_KIND, key)
-    arrays = store.load("basis")
-    if arrays is not None and arrays["forces_c"].shape != geom.points.shape:
-        arrays = None
+    arrays = _cached_basis(cfg, geom)
     status = "hit" if arrays is not None else "miss"
     if arrays is None:
         sol_c, sol_b, tm = _solve_basis(cfg, geom, base, b_c, b_b)
         arrays = _arrays(sol_c, sol_b)
-        store.store("basis", arrays)
+        ArrayCache(CACHE_KIND, key).store("basis", arrays)
         if timings is not None:
             timings.update(tm)
     return CavityFlow(geometry=geom, cilia=_solution(geom, blob, arrays, "c", alpha),
@@ -340,7 +344,8 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     fac_s = t_fac if t_fac is not None else 0.0
     if near:  # GMRES on a nearby LU (study.flow_solver = "gmres"), a matrix's flows in one solve
         out.update(near_s=tm["near_s"], near_iterations=tm["near_iterations"])
-        solves = _grouped_solves(plan, tm["near_s"], t_solve or 0.0)
+        solved = {first, chain[1]} if n_measured == 2 else {first}
+        solves = _grouped_solves(plan, todo_set - solved, tm["near_s"], t_solve or 0.0)
     else:
         solves = remaining_matrices * (fac_s if fac_s else 0.0) + remaining_flows * (t_solve or 0.0)
     sets = (plan.n_oneoff_sets * t_set + len(plan.flows) * t_build) * plan.horizon_ratio
@@ -355,8 +360,9 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     return out
 
 
-def _grouped_solves(plan: FlowPlan, near_s: float, pair_s: float) -> float:
-    """The solves left of ``plan`` when each matrix's flows are solved together (:func:`solve_matrix_group`).
+def _grouped_solves(plan: FlowPlan, left: set, near_s: float, pair_s: float) -> float:
+    """The solves of the flows ``left`` (geometry hashes) of ``plan`` when each matrix's flows are solved
+    together (:func:`solve_matrix_group`).
 
     ``near_s`` is a measured GMRES solve of one flow: an assembly and two right-hand sides, taken as a
     third each, so a new matrix with s uncached flows costs (2 + s) near_s / 3 (the breathing field
@@ -365,9 +371,9 @@ def _grouped_solves(plan: FlowPlan, near_s: float, pair_s: float) -> float:
     unit = near_s / 3.0
     total = 0.0
     for mk, gks in plan.matrices.items():
-        left = sum(1 for g in gks if not _cached(g))
-        if left:
-            total += (left + 1) * pair_s / 2.0 if mk in _FAC else (2 + left) * unit
+        n = sum(1 for g in gks if g in left)
+        if n:
+            total += (n + 1) * pair_s / 2.0 if mk in _FAC else (2 + n) * unit
     return total
 
 
