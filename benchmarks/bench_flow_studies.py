@@ -1,7 +1,7 @@
 """Per-flow solve and per-set evaluation of a study's one-off flows, side by side with today's methods.
 
     python benchmarks/bench_flow_studies.py [--rho 30] [--flows 8] [--param geometry.pair_axis_angle=0.75:0.9]
-        [--param flow.depth=150:400] [--part solve|evaluation|both|boxes] [--sets-per-flow 4]
+        [--param flow.depth=150:400] [--part solve|evaluation|both|boxes] [--sets-per-flow 4] [--local L,m,p,T ...]
     python benchmarks/bench_flow_studies.py --part subset --study DIR [--subset 32]
 
 **Solve** (``--part solve``):
@@ -16,7 +16,8 @@ at the start line (the solutions agree to the solver's tolerance).
 **Evaluation** (``--part evaluation``): on one one-off flow (the pair axis angle turned by 0.05 rad,
 the paper preset at ``--rho``), ``--sets-per-flow`` sets of the committed paper study table, one
 after the other on one thread (what a study worker runs), by the exact ``direct`` sum and by the
-``local`` evaluator (fresh: its first set builds the boxes it needs), against the batch on the base
+``local`` evaluator in each ``--local`` variant (default: one level; six levels; seven levels of 16 µm
+leaves; fresh: its first set builds the boxes it needs), against the batch on the base
 flow's cached ``grid``: CPU seconds per set, the boxes built, and the largest difference of τ_tot
 and τ_max from the direct sum's.  Timings are CPU times of this process (``time.process_time``);
 state the machine and its load beside them.
@@ -27,8 +28,8 @@ the exact ``direct`` sum (the flows come from the cache, or are solved), and the
 τ_tot and τ_max, against the tolerance effect of the nominal set (rtol and atol 10× tighter) on the
 first of those flows.
 
-**Boxes** (``--part boxes``): the local evaluator's box side L, near boxes m and order p, on the
-nominal paper flow: one set on a fresh evaluator, three more, the same three again (all boxes
+**Boxes** (``--part boxes``): the local evaluator's box side L, near boxes m, order p and levels T
+(``--local`` variants, or a default scan), on the nominal paper flow: one set on a fresh evaluator, three more, the same three again (all boxes
 built), and the largest error at random cavity points (≥ 2 µm from every Stokeslet) against the
 direct sum, relative to the largest speed of each field.
 """
@@ -55,6 +56,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sets-per-flow", type=int, default=4)
     ap.add_argument("--study", type=str, default=None, help="a finished sweep folder (--part subset)")
     ap.add_argument("--subset", type=int, default=32)
+    ap.add_argument("--local", action="append", default=None, metavar="L,m,p,T",
+                    help="a local evaluator variant (box side µm, near boxes, order, levels); repeatable")
     args = ap.parse_args(argv)
     if args.part == "subset":
         if not args.study:
@@ -62,10 +65,11 @@ def main(argv=None) -> int:
         subset(args.study, args.subset, args.seed)
         return 0
     if args.part == "boxes":
-        boxes(args.rho)
+        boxes(args.rho, args.local or ["12,2,10,7", "16,2,10,7", "24,2,10,7", "32,2,10,1", "32,2,10,6",
+                                       "32,1,16,6", "64,1,16,5"])
         return 0
     if args.part in ("evaluation", "both"):
-        evaluation(args.rho, args.sets_per_flow)
+        evaluation(args.rho, args.sets_per_flow, args.local or ["32,2,10,1", "32,2,10,6", "16,2,10,7"])
     if args.part == "evaluation":
         return 0
     params = args.param or ["geometry.pair_axis_angle=0.75:0.9", "flow.depth=150:400"]
@@ -167,8 +171,23 @@ def load_config_preset(folder: str) -> str:
         return json.load(fh).get("preset", "paper")
 
 
-def boxes(rho: float) -> None:
-    """The local evaluator's cost and error against its box side, near boxes and order."""
+def _local_variant(spec: str) -> dict:
+    """``L,m,p,T`` (box side µm, near boxes, order, levels) as ``flow.local_*`` overrides."""
+    try:
+        L, m, p, T = spec.split(",")
+        return {"flow.local_box": float(L), "flow.local_near": int(m), "flow.local_order": int(p),
+                "flow.local_levels": int(T)}
+    except ValueError:
+        raise SystemExit(f"--local: bad value {spec!r}; allowed: L,m,p,T (e.g. 32,2,10,6)") from None
+
+
+def _variant_name(ov: dict) -> str:
+    return (f"L = {ov['flow.local_box']:g} µm, m = {ov['flow.local_near']}, p = {ov['flow.local_order']}, "
+            f"T = {ov['flow.local_levels']}")
+
+
+def boxes(rho: float, variants: list[str]) -> None:
+    """The local evaluator's cost and error against its box side, near boxes, order and levels."""
     import numba as nb
     import pandas as pd
     from scipy.spatial import cKDTree
@@ -190,10 +209,11 @@ def boxes(rho: float) -> None:
     ref = np.hstack(basis(direct, pts))
     scale = np.abs(ref).reshape(-1, 2, 2).max(axis=(0, 2))
     simulate_batch(cfg0, P[:1], flow=flow, evaluator=make_evaluator("local", flow, cfg0))  # compile
-    print(f"\nlocal evaluator: box side L, near boxes m, order p (rho = {rho:g}, one thread, "
+    print(f"\nlocal evaluator: box side L, near boxes m, order p, levels T (rho = {rho:g}, one thread, "
           f"load average {os.getloadavg()[0]:.1f}; {len(pts)} random points)")
-    for L, m, p in ((12, 2, 10), (16, 2, 12), (24, 2, 10), (32, 2, 10), (32, 1, 16)):
-        cfg = cfg0.with_overrides({"flow.local_box": float(L), "flow.local_near": m, "flow.local_order": p})
+    for spec in variants:
+        ov = _local_variant(spec)
+        cfg = cfg0.with_overrides(ov)
         loc = make_evaluator("local", flow, cfg)
         t0 = time.process_time()
         simulate_batch(cfg, P[:1], flow=flow, evaluator=loc)
@@ -206,11 +226,12 @@ def boxes(rho: float) -> None:
         simulate_batch(cfg, P[1:], flow=flow, evaluator=loc)
         warm = (time.process_time() - t0) / 3
         err = (np.abs(np.hstack(basis(loc, pts)) - ref).reshape(-1, 2, 2).max(axis=(0, 2)) / scale)
-        print(f"  L = {L} µm, m = {m}, p = {p}: first set {first * 1e3:.0f} ms ({n_first} boxes), next sets "
-              f"{nxt * 1e3:.1f} ms, all boxes built {warm * 1e3:.1f} ms; error v_c {err[0]:.1e}, v_b {err[1]:.1e}")
+        print(f"  {_variant_name(ov)}: first set {first * 1e3:.0f} ms ({n_first} boxes), next sets "
+              f"{nxt * 1e3:.1f} ms, all boxes built {warm * 1e3:.1f} ms; mean of the four "
+              f"{(first + 3 * nxt) / 4 * 1e3:.1f} ms; error v_c {err[0]:.1e}, v_b {err[1]:.1e}")
 
 
-def evaluation(rho: float, n_sets: int) -> None:
+def evaluation(rho: float, n_sets: int, variants: list[str]) -> None:
     """Per-set cost on a one-off flow: direct, local (boxes built on first use), and the cached grid's batch."""
     import numba as nb
     import pandas as pd
@@ -229,17 +250,19 @@ def evaluation(rho: float, n_sets: int) -> None:
     flow = F.oneoff_flow(cfg, base)
     grid_flow = build_flow(base)
     grid = make_evaluator("grid", grid_flow, base)
-    warm = cfg.with_overrides({"transport.n_bacteria": 1})
-    for ev in (make_evaluator("direct", flow, cfg), make_evaluator("local", flow, cfg)):  # compile first
-        simulate_batch(warm, P[:1], flow=flow, evaluator=ev)
+    methods = [("direct", cfg)] + [(_variant_name(ov), cfg.with_overrides(ov))
+                                   for ov in map(_local_variant, variants)]
+    for name, c in methods:  # compile first
+        ev = make_evaluator("direct" if name == "direct" else "local", flow, c)
+        simulate_batch(c.with_overrides({"transport.n_bacteria": 1}), P[:1], flow=flow, evaluator=ev)
     simulate_batch(base, P[:1], flow=grid_flow, evaluator=grid)
     out = {}
-    for name in ("direct", "local"):
-        ev = make_evaluator(name, flow, cfg)
+    for name, c in methods:
+        ev = make_evaluator("direct" if name == "direct" else "local", flow, c)
         times, res = [], []
         for k in range(n_sets):
             t0 = time.process_time()
-            res.append(simulate_batch(cfg, P[k:k + 1], flow=flow, evaluator=ev))
+            res.append(simulate_batch(c, P[k:k + 1], flow=flow, evaluator=ev))
             times.append(time.process_time() - t0)
         out[name] = (times, res, getattr(ev, "boxes_built", 0))
     t0 = time.process_time()
@@ -249,16 +272,17 @@ def evaluation(rho: float, n_sets: int) -> None:
     print(f"\nper-set evaluation on a one-off flow (rho = {rho:g}, {n_sets} sets of the committed table, one thread, "
           f"load average {os.getloadavg()[0]:.1f}):")
     print(f"  grid batch on the base flow's cached grid: {t_grid * 1e3:.2f} ms per set")
-    td = out["direct"][0]
+    td, rd, _ = out["direct"]
     print(f"  direct: {np.mean(td) * 1e3:.0f} ms per set ({np.mean(td) / t_grid:.0f}x the grid batch)")
-    tl, rl, boxes = out["local"]
-    mean = np.mean(tl)
-    print(f"  local: first set {tl[0] * 1e3:.0f} ms (builds its boxes), then {np.mean(tl[1:]) * 1e3:.1f} ms per set; "
-          f"{boxes} boxes; mean over the {n_sets} sets {mean * 1e3:.1f} ms ({mean / t_grid:.1f}x the grid batch, "
-          f"{np.mean(td) / mean:.0f}x faster than direct)")
-    dt = max(abs(a.tau_tot_s[0] - b.tau_tot_s[0]) / b.tau_tot_s[0] for a, b in zip(rl, out["direct"][1]))
-    dm = max(abs(a.tau_max_s[0] - b.tau_max_s[0]) / b.tau_max_s[0] for a, b in zip(rl, out["direct"][1]))
-    print(f"  local vs direct: largest relative difference tau_tot {dt:.1e}, tau_max {dm:.1e}")
+    for name, _c in methods[1:]:
+        tl, rl, boxes_built = out[name]
+        mean = np.mean(tl)
+        dt = max(abs(a.tau_tot_s[0] - b.tau_tot_s[0]) / b.tau_tot_s[0] for a, b in zip(rl, rd))
+        dm = max(abs(a.tau_max_s[0] - b.tau_max_s[0]) / b.tau_max_s[0] for a, b in zip(rl, rd))
+        print(f"  local, {name}: first set {tl[0] * 1e3:.1f} ms (builds its boxes), then "
+              f"{np.mean(tl[1:]) * 1e3:.1f} ms per set; {boxes_built} boxes; mean over the {n_sets} sets "
+              f"{mean * 1e3:.1f} ms ({mean / t_grid:.1f}x the grid batch, {np.mean(td) / mean:.0f}x faster than "
+              f"direct); largest relative difference from direct tau_tot {dt:.1e}, tau_max {dm:.1e}")
 
 
 if __name__ == "__main__":

@@ -240,10 +240,12 @@ SCHEMA: dict[str, dict[str, _Spec]] = {
         # ℓ of the rule for the speed at a height (squidflow.flow.depth.height_factor, docs/depth.md)
         "height_scale": _f(0.0, 1e5, lo_open=True, unit=_UM, ref="§14"),
         "evaluator": _choice("grid", "direct", "local"),
-        # the local evaluator (squidflow.fields.local): box side, near boxes on each side, series order, margin
+        # the local evaluator (squidflow.fields.local): box side, near boxes on each side, series order,
+        # levels of boxes (1: every box sums all its far sources), margin
         "local_box": _f(0.1, 1000.0, lo_open=True, unit=_UM),
         "local_near": _i(1, 8, unit="boxes"),
         "local_order": _i(2, 40, unit="terms"),
+        "local_levels": _i(1, 12, unit="levels"),
         "local_margin": _f(0.0, 1e5, unit=_UM),
         "grid_spacing": _f(0.01, 100.0, unit=_UM),
         "grid_refine1": _f(0.0, unit=_UM),

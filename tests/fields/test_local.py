@@ -58,6 +58,48 @@ def test_error_falls_with_the_order_and_the_near_distance(cfg10, flow10, rng):
     assert _rel_error(make_evaluator("local", flow10, c), direct, pts) < 1e-12
 
 
+def _local(flow, cfg, **kw):
+    return make_evaluator("local", flow, cfg.with_overrides({f"flow.local_{k}": v for k, v in kw.items()}))
+
+
+def test_levels_differ_from_one_level_only_by_the_truncation(cfg10, flow10, rng):
+    """The quadtree's boxes take their parents' polynomials moved to their centres: exact on polynomials,
+    so against one level (every box summing all its far sources) only the truncation differs, and it
+    falls geometrically with the order to round-off (measured 4.4e-5, 1.5e-7, 4.3e-10, 1.9e-13 at
+    p = 6, 10, 14, 20).  A wrong shift or a source counted twice or never would stay at O(1)."""
+    pts = checks.cavity_points(flow10.geometry, 300, 2.0, rng)
+    diff = {}
+    for p in (6, 10, 14, 20):
+        one = np.hstack(basis(_local(flow10, cfg10, order=p, levels=1), pts))
+        tree = np.hstack(basis(_local(flow10, cfg10, order=p, levels=6), pts))
+        diff[p] = np.abs(tree - one).max() / np.abs(one).max()
+    assert diff[6] > 30 * diff[10] > 30 * diff[14] > diff[20]
+    assert diff[10] < 1e-5 and diff[20] < 1e-11
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_levels_meet_the_exact_sum(cfg10, flow10, rng, m):
+    """Every near-box count m keeps a box's near boxes inside its parent's (the sources a box adds are
+    its parent's near ones outside its own): the tree meets the exact sum as one level does."""
+    direct = make_evaluator("direct", flow10, cfg10)
+    pts = checks.cavity_points(flow10.geometry, 300, 2.0, rng)
+    one = _rel_error(_local(flow10, cfg10, near=m, order=16, levels=1), direct, pts)
+    tree = _rel_error(_local(flow10, cfg10, near=m, order=16, levels=8), direct, pts)
+    assert tree < 1e-4 and tree == pytest.approx(one, rel=0.05, abs=1e-7)
+
+
+def test_levels_build_each_ancestor_once(cfg10, flow10, rng):
+    loc = _local(flow10, cfg10, levels=5)
+    pts = checks.cavity_points(flow10.geometry, 200, 2.0, rng)
+    first = np.hstack(basis(loc, pts))
+    leaves, boxes = loc.leaves_built, loc.boxes_built
+    assert 0 < leaves < boxes <= 5 * leaves  # no level has more boxes than the one below
+    n_slots = int(loc.f[-2])
+    built = loc.i[0, :n_slots]
+    assert np.array_equal(np.sort(built[built >= 0]), np.arange(boxes))  # each slot once
+    assert np.array_equal(np.hstack(basis(loc, pts)), first) and loc.boxes_built == boxes
+
+
 def test_boxes_are_built_once_on_first_use(cfg10, flow10, rng):
     loc = make_evaluator("local", flow10, cfg10)
     assert loc.boxes_built == 0
@@ -81,9 +123,11 @@ def test_outside_the_boxes_is_the_exact_sum(cfg10, flow10):
     assert loc.boxes_built == 0
 
 
-def test_batch_is_the_same_on_any_thread_count_and_agrees_with_direct(cfg10, flow10):
+@pytest.mark.parametrize("levels", [1, 6])
+def test_batch_is_the_same_on_any_thread_count_and_agrees_with_direct(cfg10, flow10, levels):
     """The boxes are filled as the kernel runs: the batch runs on one thread (single_threaded), so two
     threads give the same bits; and the metrics agree with the exact sum's."""
+    cfg10 = cfg10.with_overrides({"flow.local_levels": levels})
     P = np.array([[125.0, 3.0, 600.0, 180.0], [60.0, 1.0, 900.0, 120.0], [200.0, 5.0, 300.0, 240.0]])
     threads = nb.get_num_threads()
     res = []
@@ -118,6 +162,7 @@ def test_one_off_evaluator_follows_the_setting(cfg10, flow10):
 
 
 @pytest.mark.parametrize("key, value, allowed", [("flow.local_near", 0, "1"), ("flow.local_order", 1, "2"),
+                                                 ("flow.local_levels", 13, "12"),
                                                  ("flow.local_box", 0.0, "0"),
                                                  ("study.oneoff_evaluator", "fmm", "local")])
 def test_bad_settings_name_the_key(cfg10, key, value, allowed):

@@ -18,20 +18,30 @@ A f + B (f·d) d, is in complex form
 
     −F ln|w| + F/2 + (F̄/2) w/w̄ − ε² conj(F/w²),
 
-the ε² term being the Hessian of ln r (a potential dipole): every piece is a
-holomorphic function of z or the conjugate of one.  With v_j = 1/(c − z_j),
-w = (1 + u v_j)/v_j and the geometric and logarithmic series of 1 + u v_j, the far
-sum is, per basis field,
+the ε² term being the Hessian of ln r (a potential dipole).  With w = u + d_j,
+d_j = c − z_j, every piece is a holomorphic function of u, the conjugate of one, or
+u times the conjugate of one, so the far sum of a box is, per basis field, three
+polynomials of degree p (the Goursat form of a 2D Stokes flow):
 
-    V(u) = G₀ − ½ Σ_{k=1}^{p} (−1)^{k+1}/k [S_k u^k + B_k ū^k] + ½ [u conj(R(u)) + conj(W(u))] − ε² conj(D(u))
+    V(u) = P(u) + conj(Q(u)) + u conj(R(u)),
 
-    R(u) = Σ_{k=0}^{p} (−u)^k S_{k+1},   W(u) = Σ_{k=0}^{p} (−u)^k W_{k+1},
-    D(u) = Σ_{k=0}^{p} (k + 1) (−u)^k S_{k+2}
+    P_0 = Σ F_j (½ − ln|d_j|),   P_k = −½ c_k S_k,   R_k = ½ (−1)^k S_{k+1},
+    Q_k = −½ c_k B_k + ½ (−1)^k W_{k+1} − ε² (k + 1) (−1)^k S_{k+2}        (k = 0..p)
 
-with the moments G₀ = Σ F_j (ln|v_j| + ½), S_k = Σ F_j v_j^k, B_k = Σ F_j v̄_j^k and
-W_k = Σ F_j v_j^k / v̄_j over the far sources.  Errors: the series' truncation,
-below ρ^(p+1)/(1 − ρ) of a source's term with ρ = (L/√2)/((m + ½) L) = 0.707/(m + ½)
-(0.28 at m = 2); and the dropped ε³/r³ terms, below 2 (ε/(m L))³ of a source's term.
+with c_k = (−1)^(k+1)/k (c_0 = 0), v_j = 1/d_j and the moments S_k = Σ F_j v_j^k,
+B_k = Σ F̄_j v_j^k and W_k = Σ F_j d̄_j v_j^k over the far sources.
+
+Levels (``flow.local_levels`` = T).  With T = 1 each box's moments run over every far
+source: O(N p) per box.  With T > 1 the boxes form a quadtree, level ℓ of side 2^ℓ L
+(T − 1 the coarsest).  A box of the coarsest level sums every source outside its
+(2m + 1)² near boxes; a box of a finer level takes its parent's polynomials moved to
+its own centre (u → u + δ: a Taylor shift of P, Q and R, and δ̄ R added to Q, exact
+on polynomials) and adds only the sources in its parent's near boxes that are not in
+its own.  A box is built the first time a point needs it, its ancestors first.
+
+Errors: the series' truncation, below ρ^(p+1)/(1 − ρ) of a source's term with
+ρ = (L/√2)/((m + ½) L) = 0.707/(m + ½) (0.28 at m = 2) at every level; and the dropped
+ε³/r³ terms, below 2 (ε/(m L))³ of a source's term (L the finest side).
 ``tests/fields/test_local.py`` measures both against the exact sum.
 
 Boxes are filled lazily, so the kernels that read this evaluator run on one
@@ -54,19 +64,26 @@ __all__ = ["LocalEvaluator", "far_kernel_error", "local_basis", "local_settings"
 _INV4PI = 1.0 / (4.0 * math.pi)
 
 # header entries after the direct sum's N_DIRECT in ``f``
-_X0, _Y0, _L, _NBX, _NBY, _M, _P, _CAP = range(N_DIRECT, N_DIRECT + 8)
-N_LOCAL = N_DIRECT + 8
+_X0, _Y0, _L, _NBX, _NBY, _M, _P, _CAP, _T = range(N_DIRECT, N_DIRECT + 9)
+N_LOCAL = N_DIRECT + 9
+
+_KEYS = ("local_box", "local_near", "local_order", "local_levels", "local_margin")
 
 
 def local_settings(cfg) -> dict:
-    """The ``[flow]`` settings of the local evaluator: box side, near boxes, order, margin."""
+    """The ``[flow]`` settings of the local evaluator: box side, near boxes, order, levels, margin."""
     fl = cfg.section("flow")
-    return {k: fl[k] for k in ("local_box", "local_near", "local_order", "local_margin")}
+    return {k: fl[k] for k in _KEYS}
 
 
 def n_coefficients(p: int) -> int:
-    """Complex moments per box and field: G₀, S_1..S_{p+2}, B_1..B_p, W_1..W_{p+1}."""
-    return 3 * p + 4
+    """Complex coefficients per box and field: the polynomials P, Q and R of degree p."""
+    return 3 * (p + 1)
+
+
+def level_sizes(nbx: int, nby: int, levels: int) -> list[tuple[int, int]]:
+    """Boxes along x and y of each level (level ℓ of side 2^ℓ L covers the leaves' region)."""
+    return [(-(-nbx // 2**lev), -(-nby // 2**lev)) for lev in range(levels)]
 
 
 def far_kernel_error(r_over_eps: float) -> tuple[float, float]:
@@ -80,94 +97,190 @@ def far_kernel_error(r_over_eps: float) -> tuple[float, float]:
     return abs(A - (-math.log(r) + 1.0 / (r * r))), abs(B * r * r - (1.0 - 2.0 / (r * r)))
 
 
+@nb.njit(inline="always", cache=True)
+def _level(f, lev):
+    """(offset of level ``lev``'s slot table in ``i[0]``, its boxes along x, along y)."""
+    nbx = int(f[_NBX])
+    nby = int(f[_NBY])
+    base = 0
+    for k in range(lev):
+        base += ((nbx + (1 << k) - 1) >> k) * ((nby + (1 << k) - 1) >> k)
+    return base, (nbx + (1 << lev) - 1) >> lev, (nby + (1 << lev) - 1) >> lev
+
+
 @nb.njit(cache=True)
-def _fill_box(b, slot, f, a, g):
-    """The far moments of box ``b`` into ``g[slot]``: every source outside its (2m + 1)² near boxes."""
+def _moments(c, a, lo, hi, p, mom):
+    """Add the far moments of sources ``a[lo:hi]`` about centre ``c`` to ``mom`` (2, 4, p + 3):
+    per field S_k, B_k and W_k at [q, 0..2, k], Σ F (½ − ln|d|) at [q, 3, 0]."""
+    for j in range(lo, hi):
+        _source_moments(c, a, j, p, mom)
+
+
+@nb.njit(inline="always", cache=True)
+def _source_moments(c, a, j, p, mom):
+    d = c - complex(a[j, 0], a[j, 1])
+    v = 1.0 / d
+    g0 = 0.5 - math.log(abs(d))
+    dc = d.conjugate()
+    F0 = complex(a[j, 2], a[j, 3])
+    F1 = complex(a[j, 4], a[j, 5])
+    B0 = F0.conjugate()
+    B1 = F1.conjugate()
+    W0 = F0 * dc
+    W1 = F1 * dc
+    mom[0, 3, 0] += F0 * g0
+    mom[1, 3, 0] += F1 * g0
+    vk = v
+    for k in range(1, p + 3):
+        mom[0, 0, k] += F0 * vk
+        mom[1, 0, k] += F1 * vk
+        if k <= p:
+            mom[0, 1, k] += B0 * vk
+            mom[1, 1, k] += B1 * vk
+        if k <= p + 1:
+            mom[0, 2, k] += W0 * vk
+            mom[1, 2, k] += W1 * vk
+        vk *= v
+
+
+@nb.njit(cache=True)
+def _add_coefficients(mom, p, e2, g, slot):
+    """Add the polynomials P, Q, R of the moments ``mom`` to box ``slot`` of ``g`` (module docstring)."""
+    for q in range(2):
+        P0 = mom[q, 3, 0]
+        g[slot, q, 0, 0] += P0.real
+        g[slot, q, 0, 1] += P0.imag
+        sgn = 1.0  # (−1)^k
+        for k in range(p + 1):
+            Pk = 0.0j
+            Qk = 0.5 * sgn * mom[q, 2, k + 1] - e2 * (k + 1.0) * sgn * mom[q, 0, k + 2]
+            if k >= 1:
+                ck = -sgn / k
+                Pk = -0.5 * ck * mom[q, 0, k]
+                Qk += -0.5 * ck * mom[q, 1, k]
+            Rk = 0.5 * sgn * mom[q, 0, k + 1]
+            g[slot, q, k, 0] += Pk.real
+            g[slot, q, k, 1] += Pk.imag
+            g[slot, q, p + 1 + k, 0] += Qk.real
+            g[slot, q, p + 1 + k, 1] += Qk.imag
+            g[slot, q, 2 * p + 2 + k, 0] += Rk.real
+            g[slot, q, 2 * p + 2 + k, 1] += Rk.imag
+            sgn = -sgn
+
+
+@nb.njit(cache=True)
+def _shift(g, src, dst, p, delta):
+    """Box ``dst``'s polynomials = box ``src``'s moved by ``delta`` (u_src = u_dst + delta)."""
+    c = np.empty(p + 1, dtype=np.complex128)
+    for q in range(2):
+        for part in range(3):
+            o = part * (p + 1)
+            for k in range(p + 1):
+                c[k] = complex(g[src, q, o + k, 0], g[src, q, o + k, 1])
+            for s in range(p):  # Taylor shift by repeated synthetic division
+                for k in range(p - 1, s - 1, -1):
+                    c[k] += delta * c[k + 1]
+            for k in range(p + 1):
+                g[dst, q, o + k, 0] = c[k].real
+                g[dst, q, o + k, 1] = c[k].imag
+        # (u + δ) conj(R(u)) = u conj(R) + conj(δ̄ R): δ̄ R joins Q
+        dbar = delta.conjugate()
+        for k in range(p + 1):
+            Rk = dbar * complex(g[dst, q, 2 * p + 2 + k, 0], g[dst, q, 2 * p + 2 + k, 1])
+            g[dst, q, p + 1 + k, 0] += Rk.real
+            g[dst, q, p + 1 + k, 1] += Rk.imag
+
+
+@nb.njit(cache=True)
+def _fill_box(bx, by, lev, slot, pslot, f, a, g, i):
+    """The far polynomials of box (bx, by) of level ``lev`` into ``g[slot]``: from its parent's
+    (``pslot``) and the sources in the parent's near boxes outside its own, or, at the coarsest
+    level (``pslot`` < 0), from every source outside its near boxes."""
     x0 = f[_X0]
     y0 = f[_Y0]
     L = f[_L]
     nbx = int(f[_NBX])
+    nby = int(f[_NBY])
     m = int(f[_M])
     p = int(f[_P])
-    bx = b % nbx
-    by = b // nbx
-    cx = x0 + (bx + 0.5) * L
-    cy = y0 + (by + 0.5) * L
-    c = complex(cx, cy)
-    nk = p + 2
-    S = np.zeros((2, nk + 1), dtype=np.complex128)
-    Bm = np.zeros((2, p + 1), dtype=np.complex128)
-    W = np.zeros((2, p + 2), dtype=np.complex128)
-    G0 = np.zeros(2, dtype=np.complex128)
-    for j in range(a.shape[0]):
-        sx = a[j, 0]
-        sy = a[j, 1]
-        jbx = int(math.floor((sx - x0) / L))
-        jby = int(math.floor((sy - y0) / L))
-        if abs(jbx - bx) <= m and abs(jby - by) <= m:
-            continue  # a near source: summed exactly
-        d = c - complex(sx, sy)
-        v = 1.0 / d
-        lnv = -math.log(abs(d))
-        dc = d.conjugate()
-        Fc = complex(a[j, 2], a[j, 3])
-        Fb = complex(a[j, 4], a[j, 5])
-        G0[0] += Fc * (lnv + 0.5)
-        G0[1] += Fb * (lnv + 0.5)
-        vk = v
-        for k in range(1, nk + 1):
-            S[0, k] += Fc * vk
-            S[1, k] += Fb * vk
-            if k <= p:
-                vkc = vk.conjugate()
-                Bm[0, k] += Fc * vkc
-                Bm[1, k] += Fb * vkc
-            if k <= p + 1:
-                wk = vk * dc
-                W[0, k] += Fc * wk
-                W[1, k] += Fb * wk
-            vk *= v
-    for q in range(2):
-        g[slot, q, 0, 0] = G0[q].real
-        g[slot, q, 0, 1] = G0[q].imag
-        for k in range(1, nk + 1):  # S_1..S_{p+2} at 1..p+2
-            g[slot, q, k, 0] = S[q, k].real
-            g[slot, q, k, 1] = S[q, k].imag
-        for k in range(1, p + 1):  # B_1..B_p at p+2+k
-            g[slot, q, nk + k, 0] = Bm[q, k].real
-            g[slot, q, nk + k, 1] = Bm[q, k].imag
-        for k in range(1, p + 2):  # W_1..W_{p+1} at 2p+2+k
-            g[slot, q, nk + p + k, 0] = W[q, k].real
-            g[slot, q, nk + p + k, 1] = W[q, k].imag
+    e2 = f[0] * f[0]
+    side = L * (1 << lev)
+    c = complex(x0 + (bx + 0.5) * side, y0 + (by + 0.5) * side)
+    mom = np.zeros((2, 4, p + 3), dtype=np.complex128)
+    if pslot < 0:
+        g[slot] = 0.0
+        for j in range(a.shape[0]):
+            jbx = int(math.floor((a[j, 0] - x0) / L)) >> lev
+            jby = int(math.floor((a[j, 1] - y0) / L)) >> lev
+            if abs(jbx - bx) <= m and abs(jby - by) <= m:
+                continue  # a near source of this level
+            _source_moments(c, a, j, p, mom)
+    else:
+        pside = 2.0 * side
+        cp = complex(x0 + ((bx >> 1) + 0.5) * pside, y0 + ((by >> 1) + 0.5) * pside)
+        _shift(g, pslot, slot, p, c - cp)
+        # the parent's near boxes and this box's, in leaf boxes: [lo, hi) along each axis
+        px0 = max(((bx >> 1) - m) << (lev + 1), 0)
+        px1 = min(((bx >> 1) + m + 1) << (lev + 1), nbx)
+        py0 = max(((by >> 1) - m) << (lev + 1), 0)
+        py1 = min(((by >> 1) + m + 1) << (lev + 1), nby)
+        ox0 = max((bx - m) << lev, 0)
+        ox1 = min((bx + m + 1) << lev, nbx)
+        oy0 = max((by - m) << lev, 0)
+        oy1 = min((by + m + 1) << lev, nby)
+        nbox = nbx * nby
+        base = i.shape[1] - nbox - 2  # the leaves' source offsets
+        for jy in range(py0, py1):
+            row = base + jy * nbx
+            if oy0 <= jy < oy1:
+                _moments(c, a, i[0, row + px0], i[0, row + ox0], p, mom)
+                _moments(c, a, i[0, row + ox1], i[0, row + px1], p, mom)
+            else:
+                _moments(c, a, i[0, row + px0], i[0, row + px1], p, mom)
+    _add_coefficients(mom, p, e2, g, slot)
 
 
 @nb.njit(cache=True)
-def _far(u, g, slot, q, p, e2):
-    """The far series V(u) of field q in box slot ``slot`` (see the module docstring)."""
-    nk = p + 2
-    G0 = complex(g[slot, q, 0, 0], g[slot, q, 0, 1])
-    lg = 0.0j
-    R = 0.0j
-    Wt = 0.0j
-    D = 0.0j
-    mu = -u
-    pw = 1.0 + 0.0j  # (−u)^k
-    uk = 1.0 + 0.0j  # u^k
-    for k in range(0, p + 1):
-        Sk1 = complex(g[slot, q, k + 1, 0], g[slot, q, k + 1, 1])
-        Sk2 = complex(g[slot, q, k + 2, 0], g[slot, q, k + 2, 1])
-        Wk1 = complex(g[slot, q, nk + p + k + 1, 0], g[slot, q, nk + p + k + 1, 1])
-        R += pw * Sk1
-        Wt += pw * Wk1
-        D += (k + 1.0) * pw * Sk2
-        if k >= 1:
-            Bk = complex(g[slot, q, nk + k, 0], g[slot, q, nk + k, 1])
-            Sk = complex(g[slot, q, k, 0], g[slot, q, k, 1])
-            ck = (1.0 if k % 2 == 1 else -1.0) / k
-            lg += ck * (Sk * uk + Bk * uk.conjugate())
-        pw *= mu
-        uk *= u
-    return G0 - 0.5 * lg + 0.5 * (u * R.conjugate() + Wt.conjugate()) - e2 * D.conjugate()
+def _leaf_slot(bx, by, f, a, g, i):
+    """The slot of leaf box (bx, by), building it and its missing ancestors first (−1: no room)."""
+    T = int(f[_T])
+    cap = int(f[_CAP])
+    free = i.shape[1] - 1
+    # the finest built level on the way up (every ancestor of a built box is built)
+    top = T
+    for lev in range(T):
+        base, nx, _ny = _level(f, lev)
+        if i[0, base + (by >> lev) * nx + (bx >> lev)] >= 0:
+            top = lev
+            break
+    for lev in range(top - 1, -1, -1):
+        base, nx, _ny = _level(f, lev)
+        slot = i[0, free]
+        if slot >= cap:
+            return -1
+        pslot = -1
+        if lev < T - 1:
+            pbase, pnx, _pny = _level(f, lev + 1)
+            pslot = i[0, pbase + (by >> (lev + 1)) * pnx + (bx >> (lev + 1))]
+        _fill_box(bx >> lev, by >> lev, lev, slot, pslot, f, a, g, i)
+        i[0, base + (by >> lev) * nx + (bx >> lev)] = slot
+        i[0, free] = slot + 1
+    return i[0, by * int(f[_NBX]) + bx]
+
+
+@nb.njit(cache=True)
+def _horner(u, g, slot, q, o, p):
+    s = complex(g[slot, q, o + p, 0], g[slot, q, o + p, 1])
+    for k in range(p - 1, -1, -1):
+        s = s * u + complex(g[slot, q, o + k, 0], g[slot, q, o + k, 1])
+    return s
+
+
+@nb.njit(cache=True)
+def _far(u, g, slot, q, p):
+    """The far series V(u) = P(u) + conj(Q(u)) + u conj(R(u)) of field q in box ``slot``."""
+    return (_horner(u, g, slot, q, 0, p) + _horner(u, g, slot, q, p + 1, p).conjugate()
+            + u * _horner(u, g, slot, q, 2 * p + 2, p).conjugate())
 
 
 @nb.njit(cache=True)
@@ -183,34 +296,29 @@ def local_basis(x, y, f, a, g, i):
     by = int(math.floor((y - y0) / L))
     if bx < 0 or by < 0 or bx >= nbx or by >= nby:
         return direct_basis(x, y, f, a)
-    nbox = nbx * nby
-    b = by * nbx + bx
-    slot = i[0, b]
+    slot = i[0, by * nbx + bx]
     if slot < 0:
-        slot = i[0, 2 * nbox + 1]  # the next free slot
-        if slot >= int(f[_CAP]):
+        slot = _leaf_slot(bx, by, f, a, g, i)
+        if slot < 0:
             return direct_basis(x, y, f, a)
-        _fill_box(b, slot, f, a, g)
-        i[0, b] = slot
-        i[0, 2 * nbox + 1] = slot + 1
     m = int(f[_M])
     p = int(f[_P])
     eps = f[0]
     blob = int(f[1])
     alpha = f[8]
-    # near: the sources of the (2m + 1)² boxes, by the box-sorted source order (offsets at nbox..2 nbox)
+    nbox = nbx * nby
+    base = i.shape[1] - nbox - 2  # the box-sorted sources' offsets
     cx = 0.0
     cy = 0.0
     qx = 0.0
     qy = 0.0
     for jy in range(max(by - m, 0), min(by + m, nby - 1) + 1):
-        lo = i[0, nbox + jy * nbx + max(bx - m, 0)]
-        hi = i[0, nbox + jy * nbx + min(bx + m, nbx - 1) + 1]
+        lo = i[0, base + jy * nbx + max(bx - m, 0)]
+        hi = i[0, base + jy * nbx + min(bx + m, nbx - 1) + 1]
         cx, cy, qx, qy = source_sum(x, y, a, lo, hi, eps, blob, alpha, cx, cy, qx, qy)
     u = complex(x - (x0 + (bx + 0.5) * L), y - (y0 + (by + 0.5) * L))
-    e2 = eps * eps
-    Vc = _far(u, g, slot, 0, p, e2)
-    Vb = _far(u, g, slot, 1, p, e2)
+    Vc = _far(u, g, slot, 0, p)
+    Vb = _far(u, g, slot, 1, p)
     cx = (cx + Vc.real) * _INV4PI - f[2] + f[4] * y
     cy = (cy + Vc.imag) * _INV4PI - f[3] - f[4] * x
     qx = (qx + Vb.real) * _INV4PI - f[5] + f[7] * y
@@ -272,8 +380,8 @@ class LocalEvaluator(Evaluator):
         pad = float(st["local_margin"])
         lo = src[:, :2].min(axis=0) - pad
         hi = src[:, :2].max(axis=0) + pad
-        nbx = int(math.ceil((hi[0] - lo[0]) / L))
-        nby = int(math.ceil((hi[1] - lo[1]) / L))
+        nbx = max(int(math.ceil((hi[0] - lo[0]) / L)), 1)
+        nby = max(int(math.ceil((hi[1] - lo[1]) / L)), 1)
         nbox = nbx * nby
         bx = np.floor((src[:, 0] - lo[0]) / L).astype(np.int64)
         by = np.floor((src[:, 1] - lo[1]) / L).astype(np.int64)
@@ -281,21 +389,30 @@ class LocalEvaluator(Evaluator):
         order = np.argsort(box, kind="stable")
         self.a = np.ascontiguousarray(src[order])
         p = int(st["local_order"])
+        levels = int(st["local_levels"])
+        n_slots = sum(nx * ny for nx, ny in level_sizes(nbx, nby, levels))
         self.settings = st
-        self.f = np.r_[direct.f, lo[0], lo[1], L, nbx, nby, int(st["local_near"]), p, nbox].astype(np.float64)
-        # i[0]: slot of each box (−1: not built), the box-sorted sources' offsets (nbox + 1), the next free slot
-        i = np.full((1, 2 * nbox + 2), -1, dtype=np.int64)
-        i[0, nbox:2 * nbox + 1] = np.searchsorted(box[order], np.arange(nbox + 1))
-        i[0, 2 * nbox + 1] = 0
+        self.f = np.r_[direct.f, lo[0], lo[1], L, nbx, nby, int(st["local_near"]), p, n_slots,
+                       levels].astype(np.float64)
+        # i[0]: the slot of each box of each level, finest first (−1: not built), the
+        # box-sorted sources' offsets per leaf (nbox + 1), the next free slot
+        i = np.full((1, n_slots + nbox + 2), -1, dtype=np.int64)
+        i[0, n_slots:n_slots + nbox + 1] = np.searchsorted(box[order], np.arange(nbox + 1))
+        i[0, -1] = 0
         self.i = i
         # one slot per box; pages a run never writes are never touched
-        self.g = np.empty((nbox, 2, n_coefficients(p), 2))
+        self.g = np.empty((n_slots, 2, n_coefficients(p), 2))
         self.n_boxes = nbox
 
     @property
     def boxes_built(self) -> int:
-        """How many boxes have their far series."""
+        """How many boxes (of every level) have their far series."""
         return int(self.i[0, -1])
+
+    @property
+    def leaves_built(self) -> int:
+        """How many boxes of the finest level (side ``flow.local_box``) have their far series."""
+        return int((self.i[0, :self.n_boxes] >= 0).sum())
 
     def pack(self) -> Packed:
         """The record for :func:`squidflow.fields.dispatch.basis_at` (filled as it is used: one thread).
@@ -304,6 +421,7 @@ class LocalEvaluator(Evaluator):
         -------
         Packed
             ``kind`` ``KIND_LOCAL``; ``f`` the direct sum's entries then the boxes' header; ``a``
-            the sources sorted by box; ``g`` the boxes' moments; ``i`` the slot table and offsets.
+            the sources sorted by leaf box; ``g`` the boxes' polynomials; ``i`` the slot tables
+            and the sources' offsets.
         """
         return Packed(self.kind, self.f, self.a, self.g, self.i)
