@@ -3,6 +3,7 @@
     python benchmarks/bench_flow_studies.py [--rho 30] [--flows 8] [--param geometry.pair_axis_angle=0.75:0.9]
         [--param flow.depth=150:400] [--part solve|evaluation|both|boxes] [--sets-per-flow 4] [--local L,m,p,T ...]
     python benchmarks/bench_flow_studies.py --part subset --study DIR [--subset 32]
+    python benchmarks/bench_flow_studies.py --part projection [--study docs/results/sobol-six]
 
 **Solve** (``--part solve``):
 
@@ -28,6 +29,16 @@ the exact ``direct`` sum (the flows come from the cache, or are solved), and the
 τ_tot and τ_max, against the tolerance effect of the nominal set (rtol and atol 10× tighter) on the
 first of those flows.
 
+**Projection** (``--part projection``): the committed six-parameter study (``--study``, default
+``docs/results/sobol-six``): its own samples and config, planned as the sweep plans them
+(``squidflow.study.flows.plan_flows``), and the sweep's own cost estimate
+(``squidflow.study.flows.estimate_cost`` and ``wall_estimate``: it measures a factorisation or GMRES
+solve and two nominal sets on this machine, each method in an empty flow cache) for three methods
+side by side: the LU per new matrix with the exact ``direct`` sum (what a study over flow settings
+used before), GMRES on a nearby LU with the ``local`` evaluator on one level (what the committed run
+used), and the same with six levels; beside them the wall time the committed run measured (its
+manifest's ``runs``).
+
 **Boxes** (``--part boxes``): the local evaluator's box side L, near boxes m, order p and levels T
 (``--local`` variants, or a default scan), on the nominal paper flow: one set on a fresh evaluator, three more, the same three again (all boxes
 built), and the largest error at random cavity points (≥ 2 µm from every Stokeslet) against the
@@ -52,7 +63,8 @@ def main(argv=None) -> int:
     ap.add_argument("--flows", type=int, default=8)
     ap.add_argument("--param", action="append", default=None, metavar="KEY=LO:HI")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--part", choices=("solve", "evaluation", "both", "boxes", "subset"), default="both")
+    ap.add_argument("--part", choices=("solve", "evaluation", "both", "boxes", "subset", "projection"),
+                    default="both")
     ap.add_argument("--sets-per-flow", type=int, default=4)
     ap.add_argument("--study", type=str, default=None, help="a finished sweep folder (--part subset)")
     ap.add_argument("--subset", type=int, default=32)
@@ -63,6 +75,9 @@ def main(argv=None) -> int:
         if not args.study:
             ap.error("--part subset needs --study DIR")
         subset(args.study, args.subset, args.seed)
+        return 0
+    if args.part == "projection":
+        projection(args.study or os.path.join(os.path.dirname(__file__), "..", "docs", "results", "sobol-six"))
         return 0
     if args.part == "boxes":
         boxes(args.rho, args.local or ["12,2,10,7", "16,2,10,7", "24,2,10,7", "32,2,10,1", "32,2,10,6",
@@ -121,6 +136,47 @@ def main(argv=None) -> int:
           f"({gm_rest / lu_rest:.2f}x); totals {tot['lu']:.1f} s and {tot['gmres']:.1f} s")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
     return 0
+
+
+def projection(study: str) -> None:
+    """The sweep's cost estimate of a committed study for today's and earlier methods, and its measured time."""
+    import json
+
+    from squidflow.config import load_config
+    from squidflow.study import flows as F
+    from squidflow.study.models import SquidModel
+
+    folder = os.path.abspath(study)
+    with open(os.path.join(folder, "manifest.json")) as fh:
+        manifest = json.load(fh)
+    cfg0 = load_config(load_config_preset(folder), os.path.join(folder, "config.toml"))
+    samples = np.load(os.path.join(folder, "samples.npy"))
+    workers = manifest["runs"][-1]["workers"]
+    chunks = manifest["n_chunks"]
+    methods = [("LU per matrix, direct sum", {"study.flow_solver": "lu", "study.oneoff_evaluator": "direct"}),
+               ("GMRES on a nearby LU, local, 1 level", {"study.flow_solver": "gmres", "study.oneoff_evaluator": "local",
+                                                         "flow.local_levels": 1}),
+               ("GMRES on a nearby LU, local, 6 levels", {"study.flow_solver": "gmres", "study.oneoff_evaluator": "local",
+                                                          "flow.local_levels": 6})]
+    print(f"\nprojection of {folder} ({len(samples)} sets, {workers} workers, {chunks} chunks; "
+          f"machine {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.1f})")
+    print(f"  {'method':<40} {'solves s':>9} {'sets s':>8} {'CPU s':>8} {'wall s':>8}")
+    used = {k: cfg0[k] for k in ("study.flow_solver", "study.oneoff_evaluator", "flow.local_levels")}
+    for name, over in methods:
+        os.environ["SQUIDFLOW_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench-flow-studies-projection-")  # cold
+        F._FAC.clear()
+        cfg = cfg0.with_overrides(over)
+        plan = F.plan_flows(cfg, SquidModel(cfg).table, samples)
+        est = F.estimate_cost(cfg, plan)
+        F._FAC.clear()
+        wall = F.wall_estimate(est, workers, chunks)
+        mark = "  <- the committed run's method" if all(cfg[k] == v for k, v in used.items()) else ""
+        print(f"  {name:<40} {est['flow_seconds']:>9.0f} {est['set_seconds']:>8.0f} {est['seconds']:>8.0f} "
+              f"{wall:>8.0f}{mark}")
+    run = manifest["runs"][-1]
+    print(f"  measured: the committed run took {run['seconds']:.0f} s wall ({run['executor_description']}, "
+          f"started {run['started']})")
 
 
 def subset(study: str, n: int, seed: int) -> None:
