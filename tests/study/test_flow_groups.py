@@ -74,3 +74,18 @@ def test_grouped_solve_estimate_counts_the_breathing_field_once(cfgs, tmp_path, 
         assert F._grouped_solves(plan, set(plan.flows), 3.0, 0.5) == pytest.approx(0.75)
     finally:
         F._FAC.clear()
+
+
+def test_the_cost_line_names_the_evaluator_and_its_levels():
+    from squidflow.study.flows import describe_cost
+
+    est = {"distinct_flows": 8, "flows_to_solve": 8, "matrices_to_factorise": 4, "oneoff_sets": 28,
+           "set_s": 0.015, "build_s": 0.01, "solve_s": 0.3, "factorise_s": None, "near_s": 1.2,
+           "near_iterations": 6, "seconds": 10.0, "flow_seconds": 9.0, "set_seconds": 1.0,
+           "evaluator": "LocalEvaluator", "local_levels": 6}
+    line = describe_cost(est, 2, 2)
+    assert "(local evaluator, 6 levels of boxes)" in line and "0.01 s per flow to build it" in line
+    one = describe_cost({**est, "local_levels": 1}, 2, 2)
+    assert "(local evaluator, 1 level of boxes)" in one
+    direct = describe_cost({**est, "evaluator": "DirectEvaluator", "local_levels": None}, 2, 2)
+    assert "(direct evaluator)" in direct and "to build it" not in direct

@@ -339,6 +339,8 @@ def estimate_cost(cfg: Config, plan: FlowPlan, *, measure: bool = True) -> dict[
     if t_fac is None or t_fac == 0.0:
         t_fac = None
     out.update(factorise_s=t_fac, solve_s=t_solve, set_s=t_set, build_s=t_build, evaluator=type(ev).__name__)
+    if isinstance(ev, LocalEvaluator):
+        out["local_levels"] = int(ev.settings["local_levels"])
     remaining_matrices = max(0, new_matrices - (n_measured if tm.get("factorise_s") or near else 0))
     remaining_flows = max(0, len(todo) - n_measured)
     fac_s = t_fac if t_fac is not None else 0.0
@@ -447,10 +449,13 @@ def describe_cost(est: dict[str, Any], workers: int, chunks: int | None = None) 
             fac = f"{est['near_s']:.2f} s per new matrix by GMRES on a nearby LU ({est['near_iterations']} iterations), "
         ratio = est.get("horizon_ratio", 1.0)
         horizon = f" × {ratio:.2f} for the sample's horizons" if ratio != 1.0 else ""
-        name = "local" if est.get("evaluator") == "LocalEvaluator" else "direct"
-        build = f" + {est['build_s']:.2f} s per flow to build it" if est.get("build_s") and name == "local" else ""
+        name = "direct evaluator"
+        if est.get("evaluator") == "LocalEvaluator":
+            levels = est.get("local_levels", 1)
+            name = f"local evaluator, {levels} level{'s' if levels != 1 else ''} of boxes"
+        build = f" + {est['build_s']:.2f} s per flow to build it" if est.get("build_s") and name != "direct evaluator" else ""
         parts.append(f"measured {fac}{(est.get('solve_s') or 0):.2f} s per back-solve pair, "
-                     f"{est['set_s']:.3f} s per nominal set{build}{horizon} ({name} evaluator)")
+                     f"{est['set_s']:.3f} s per nominal set{build}{horizon} ({name})")
         busy = max(1, min(workers, chunks) if chunks is not None else workers)
         parts.append(f"estimate {est['seconds']:.0f} CPU s (~{wall_estimate(est, workers, chunks):.0f} s wall: "
                      f"the solves in this process, the sets on {busy} worker(s))")
