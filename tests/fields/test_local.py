@@ -94,10 +94,28 @@ def test_levels_build_each_ancestor_once(cfg10, flow10, rng):
     first = np.hstack(basis(loc, pts))
     leaves, boxes = loc.leaves_built, loc.boxes_built
     assert 0 < leaves < boxes <= 5 * leaves  # no level has more boxes than the one below
-    n_slots = int(loc.f[-2])
+    n_slots = loc.i.shape[1] - loc.n_boxes - 2
     built = loc.i[0, :n_slots]
     assert np.array_equal(np.sort(built[built >= 0]), np.arange(boxes))  # each slot once
     assert np.array_equal(np.hstack(basis(loc, pts)), first) and loc.boxes_built == boxes
+
+
+def test_a_full_series_store_leaves_the_exact_sum(cfg10, flow10, rng):
+    """Once the boxes' store is full (``SERIES_BYTES``), the boxes not built take the exact sum."""
+    pts = checks.cavity_points(flow10.geometry, 200, 2.0, rng)
+    loc = _local(flow10, cfg10, levels=4)
+    loc.f[-2] = 3.0  # room for three boxes: one chain of three levels, not the fourth
+    direct = make_evaluator("direct", flow10, cfg10)
+    a, b = np.hstack(basis(loc, pts)), np.hstack(basis(direct, pts))
+    assert loc.boxes_built == 3 and loc.leaves_built == 0
+    assert np.abs(a - b).max() < 1e-12 * np.abs(b).max()
+
+
+def test_too_many_boxes_is_refused(cfg10, flow10):
+    with pytest.raises(ValueError, match=r"flow.local_box = 0.5 µm with flow.local_margin = 1000 µm cuts the plane "
+                                         r"into [\d,]+ boxes; allowed: at most 4,000,000") as exc:
+        _local(flow10, cfg10, box=0.5)
+    assert "\n" not in str(exc.value)
 
 
 def test_boxes_are_built_once_on_first_use(cfg10, flow10, rng):

@@ -69,6 +69,12 @@ N_LOCAL = N_DIRECT + 9
 
 _KEYS = ("local_box", "local_near", "local_order", "local_levels", "local_margin")
 
+#: Most leaf boxes an evaluator may cut the plane into (its tables are O(boxes)).
+MAX_BOXES = 4_000_000
+#: Bytes of box series an evaluator reserves (never touched until built); once they are full,
+#: the exact sum serves the boxes not built.
+SERIES_BYTES = 2**30
+
 
 def local_settings(cfg) -> dict:
     """The ``[flow]`` settings of the local evaluator: box side, near boxes, order, levels, margin."""
@@ -383,6 +389,9 @@ class LocalEvaluator(Evaluator):
         nbx = max(int(math.ceil((hi[0] - lo[0]) / L)), 1)
         nby = max(int(math.ceil((hi[1] - lo[1]) / L)), 1)
         nbox = nbx * nby
+        if nbox > MAX_BOXES:
+            raise ValueError(f"flow.local_box = {L:g} µm with flow.local_margin = {pad:g} µm cuts the plane into "
+                             f"{nbox:,} boxes; allowed: at most {MAX_BOXES:,} (a larger box side or a smaller margin)")
         bx = np.floor((src[:, 0] - lo[0]) / L).astype(np.int64)
         by = np.floor((src[:, 1] - lo[1]) / L).astype(np.int64)
         box = by * nbx + bx
@@ -391,8 +400,9 @@ class LocalEvaluator(Evaluator):
         p = int(st["local_order"])
         levels = int(st["local_levels"])
         n_slots = sum(nx * ny for nx, ny in level_sizes(nbx, nby, levels))
+        capacity = max(1, min(n_slots, SERIES_BYTES // (2 * n_coefficients(p) * 2 * 8)))
         self.settings = st
-        self.f = np.r_[direct.f, lo[0], lo[1], L, nbx, nby, int(st["local_near"]), p, n_slots,
+        self.f = np.r_[direct.f, lo[0], lo[1], L, nbx, nby, int(st["local_near"]), p, capacity,
                        levels].astype(np.float64)
         # i[0]: the slot of each box of each level, finest first (−1: not built), the
         # box-sorted sources' offsets per leaf (nbox + 1), the next free slot
@@ -400,8 +410,8 @@ class LocalEvaluator(Evaluator):
         i[0, n_slots:n_slots + nbox + 1] = np.searchsorted(box[order], np.arange(nbox + 1))
         i[0, -1] = 0
         self.i = i
-        # one slot per box; pages a run never writes are never touched
-        self.g = np.empty((n_slots, 2, n_coefficients(p), 2))
+        # one slot per box built, up to the capacity; pages a run never writes are never touched
+        self.g = np.empty((capacity, 2, n_coefficients(p), 2))
         self.n_boxes = nbox
 
     @property
