@@ -4,6 +4,7 @@
         [--param flow.depth=150:400] [--part solve|evaluation|both|boxes] [--sets-per-flow 4] [--local L,m,p,T ...]
     python benchmarks/bench_flow_studies.py --part subset --study DIR [--subset 32]
     python benchmarks/bench_flow_studies.py --part projection [--study docs/results/sobol-six]
+    python benchmarks/bench_flow_studies.py --part solve-parts [--rho 30]
 
 **Solve** (``--part solve``):
 
@@ -39,6 +40,12 @@ used before), GMRES on a nearby LU with the ``local`` evaluator on one level (wh
 used), and the same with six levels; beside them the wall time the committed run measured (its
 manifest's ``runs``).
 
+**Solve parts** (``--part solve-parts``): one GMRES solve of a one-off flow's breathing field (the
+pair axis turned by 0.08 rad), preconditioned with the base flow's LU, in its parts: the assembly of
+the matrix, one product with it, one pair of the LU's triangular solves; and the same solve with the
+LU's factors in float32 (half the bytes to read): iterations, convergence and error against a dense
+solve.
+
 **Boxes** (``--part boxes``): the local evaluator's box side L, near boxes m, order p and levels T
 (``--local`` variants, or a default scan), on the nominal paper flow: one set on a fresh evaluator, three more, the same three again (all boxes
 built), and the largest error at random cavity points (≥ 2 µm from every Stokeslet) against the
@@ -63,7 +70,7 @@ def main(argv=None) -> int:
     ap.add_argument("--flows", type=int, default=8)
     ap.add_argument("--param", action="append", default=None, metavar="KEY=LO:HI")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--part", choices=("solve", "evaluation", "both", "boxes", "subset", "projection"),
+    ap.add_argument("--part", choices=("solve", "evaluation", "both", "boxes", "subset", "projection", "solve-parts"),
                     default="both")
     ap.add_argument("--sets-per-flow", type=int, default=4)
     ap.add_argument("--study", type=str, default=None, help="a finished sweep folder (--part subset)")
@@ -75,6 +82,9 @@ def main(argv=None) -> int:
         if not args.study:
             ap.error("--part subset needs --study DIR")
         subset(args.study, args.subset, args.seed)
+        return 0
+    if args.part == "solve-parts":
+        solve_parts(args.rho)
         return 0
     if args.part == "projection":
         projection(args.study or os.path.join(os.path.dirname(__file__), "..", "docs", "results", "sobol-six"))
@@ -136,6 +146,63 @@ def main(argv=None) -> int:
           f"({gm_rest / lu_rest:.2f}x); totals {tot['lu']:.1f} s and {tot['gmres']:.1f} s")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.2f} GB")
     return 0
+
+
+def solve_parts(rho: float) -> None:
+    """Where a GMRES solve of a one-off flow's new matrix goes, and a float32 LU as its preconditioner."""
+    import scipy.linalg as sla
+    from scipy.sparse.linalg import LinearOperator, gmres
+
+    from squidflow.config import load_config
+    from squidflow.flow import boundary
+    from squidflow.flow.basis import build_flow, flow_kernel
+    from squidflow.geometry import build_geometry
+    from squidflow.mrs.system import system_matrix
+    from squidflow.study.flows import NEAR_MAX_ITER, NEAR_RTOL
+
+    base = load_config("paper", overrides={"discretisation.rho": rho})
+    fac = build_flow(base).factorisation
+    cfg = base.with_overrides({"geometry.pair_axis_angle": base["geometry.pair_axis_angle"] + 0.08})
+    geom = build_geometry(cfg)
+    blob, alpha, free = flow_kernel(cfg)
+    system_matrix(geom.points, geom.eps, blob, free, alpha)  # compiled and paged in once
+    t0 = time.perf_counter()
+    mat = system_matrix(geom.points, geom.eps, blob, free, alpha)
+    t_asm = time.perf_counter() - t0
+    size = mat.shape[0]
+    n = len(geom.points)
+    b = np.zeros(size)
+    b[:2 * n] = np.asarray(boundary.inlet_boundary(geom, alpha)).reshape(-1)
+    ref = np.linalg.solve(mat, b)
+
+    def best(fn, k=5):
+        fn()
+        return min((lambda t: (fn(), time.perf_counter() - t)[1])(time.perf_counter()) for _ in range(k))
+
+    lu64 = (fac.lu, fac.piv)
+    lu32 = (np.asfortranarray(fac.lu.astype(np.float32)), fac.piv)
+    print(f"\none GMRES solve of a one-off flow's breathing field (rho = {rho:g}, {size} unknowns, "
+          f"{mat.nbytes / 1e6:.0f} MB matrix; load average {os.getloadavg()[0]:.1f}):")
+    print(f"  assembly {t_asm:.3f} s; one product with the matrix {best(lambda: mat @ b) * 1e3:.1f} ms")
+    for name, lu in (("float64", lu64), ("float32", lu32)):
+        dt = lu[0].dtype
+        t_lu = best(lambda: sla.lu_solve(lu, b.astype(dt), check_finite=False))
+        M = LinearOperator((size, size), dtype=float,
+                           matvec=lambda r: sla.lu_solve(lu, r.astype(dt), check_finite=False).astype(float))
+        op = LinearOperator((size, size), matvec=lambda v: mat @ v, dtype=float)
+        count = [0]
+
+        def tick(_):
+            count[0] += 1
+
+        t0 = time.perf_counter()
+        x, info = gmres(op, b, x0=M.matvec(b), M=M, rtol=NEAR_RTOL, atol=0.0, restart=NEAR_MAX_ITER, maxiter=2,
+                        callback=tick, callback_type="pr_norm")
+        t_g = time.perf_counter() - t0
+        err = np.abs(x - ref).max() / np.abs(ref).max()
+        print(f"  LU in {name}: triangular solves {t_lu * 1e3:.1f} ms; GMRES {count[0]} iterations, "
+              f"{'converged' if info == 0 else f'not converged (info {info})'}, {t_g:.2f} s, "
+              f"error against a dense solve {err:.1e}")
 
 
 def projection(study: str) -> None:

@@ -114,16 +114,10 @@ def _level(f, lev):
     return base, (nbx + (1 << lev) - 1) >> lev, (nby + (1 << lev) - 1) >> lev
 
 
-@nb.njit(cache=True)
-def _moments(c, a, lo, hi, p, mom):
-    """Add the far moments of sources ``a[lo:hi]`` about centre ``c`` to ``mom`` (2, 4, p + 3):
-    per field S_k, B_k and W_k at [q, 0..2, k], Σ F (½ − ln|d|) at [q, 3, 0]."""
-    for j in range(lo, hi):
-        _source_moments(c, a, j, p, mom)
-
-
 @nb.njit(inline="always", cache=True)
 def _source_moments(c, a, j, p, mom):
+    """Add source j's far moments about centre ``c`` to ``mom`` (2, 4, p + 3): per field S_k, B_k and
+    W_k at [q, 0..2, k], Σ F (½ − ln|d|) at [q, 3, 0]."""
     d = c - complex(a[j, 0], a[j, 1])
     v = 1.0 / d
     g0 = 0.5 - math.log(abs(d))
@@ -149,7 +143,7 @@ def _source_moments(c, a, j, p, mom):
         vk *= v
 
 
-@nb.njit(cache=True)
+@nb.njit(inline="always", cache=True)
 def _add_coefficients(mom, p, e2, g, slot):
     """Add the polynomials P, Q, R of the moments ``mom`` to box ``slot`` of ``g`` (module docstring)."""
     for q in range(2):
@@ -174,7 +168,7 @@ def _add_coefficients(mom, p, e2, g, slot):
             sgn = -sgn
 
 
-@nb.njit(cache=True)
+@nb.njit(inline="always", cache=True)
 def _shift(g, src, dst, p, delta):
     """Box ``dst``'s polynomials = box ``src``'s moved by ``delta`` (u_src = u_dst + delta)."""
     c = np.empty(p + 1, dtype=np.complex128)
@@ -213,40 +207,41 @@ def _fill_box(bx, by, lev, slot, pslot, f, a, g, i):
     side = L * (1 << lev)
     c = complex(x0 + (bx + 0.5) * side, y0 + (by + 0.5) * side)
     mom = np.zeros((2, 4, p + 3), dtype=np.complex128)
+    # the region whose sources are not yet in the series, in leaf boxes [lo, hi) along each axis: the
+    # whole plane at the coarsest level, else the parent's near boxes (the parent holds the rest)
+    px0 = 0
+    px1 = nbx
+    py0 = 0
+    py1 = nby
     if pslot < 0:
         g[slot] = 0.0
-        for j in range(a.shape[0]):
-            jbx = int(math.floor((a[j, 0] - x0) / L)) >> lev
-            jby = int(math.floor((a[j, 1] - y0) / L)) >> lev
-            if abs(jbx - bx) <= m and abs(jby - by) <= m:
-                continue  # a near source of this level
-            _source_moments(c, a, j, p, mom)
     else:
         pside = 2.0 * side
         cp = complex(x0 + ((bx >> 1) + 0.5) * pside, y0 + ((by >> 1) + 0.5) * pside)
         _shift(g, pslot, slot, p, c - cp)
-        # the parent's near boxes and this box's, in leaf boxes: [lo, hi) along each axis
         px0 = max(((bx >> 1) - m) << (lev + 1), 0)
         px1 = min(((bx >> 1) + m + 1) << (lev + 1), nbx)
         py0 = max(((by >> 1) - m) << (lev + 1), 0)
         py1 = min(((by >> 1) + m + 1) << (lev + 1), nby)
-        ox0 = max((bx - m) << lev, 0)
-        ox1 = min((bx + m + 1) << lev, nbx)
-        oy0 = max((by - m) << lev, 0)
-        oy1 = min((by + m + 1) << lev, nby)
-        nbox = nbx * nby
-        base = i.shape[1] - nbox - 2  # the leaves' source offsets
-        for jy in range(py0, py1):
-            row = base + jy * nbx
-            if oy0 <= jy < oy1:
-                _moments(c, a, i[0, row + px0], i[0, row + ox0], p, mom)
-                _moments(c, a, i[0, row + ox1], i[0, row + px1], p, mom)
-            else:
-                _moments(c, a, i[0, row + px0], i[0, row + px1], p, mom)
+    # less this box's own near boxes
+    ox0 = max((bx - m) << lev, 0)
+    ox1 = min((bx + m + 1) << lev, nbx)
+    oy0 = max((by - m) << lev, 0)
+    oy1 = min((by + m + 1) << lev, nby)
+    nbox = nbx * nby
+    base = i.shape[1] - nbox - 2  # the leaves' source offsets
+    for jy in range(py0, py1):
+        row = base + jy * nbx
+        cut = oy0 <= jy < oy1  # the row crosses the near boxes: the sources left and right of them
+        for part in range(2 if cut else 1):
+            lo = i[0, row + (ox1 if part == 1 else px0)]
+            hi = i[0, row + (ox0 if cut and part == 0 else px1)]
+            for j in range(lo, hi):
+                _source_moments(c, a, j, p, mom)
     _add_coefficients(mom, p, e2, g, slot)
 
 
-@nb.njit(cache=True)
+@nb.njit(inline="always", cache=True)
 def _leaf_slot(bx, by, f, a, g, i):
     """The slot of leaf box (bx, by), building it and its missing ancestors first (−1: no room)."""
     T = int(f[_T])
@@ -300,13 +295,13 @@ def local_basis(x, y, f, a, g, i):
     nby = int(f[_NBY])
     bx = int(math.floor((x - x0) / L))
     by = int(math.floor((y - y0) / L))
-    if bx < 0 or by < 0 or bx >= nbx or by >= nby:
-        return direct_basis(x, y, f, a)
-    slot = i[0, by * nbx + bx]
-    if slot < 0:
-        slot = _leaf_slot(bx, by, f, a, g, i)
+    slot = -1
+    if 0 <= bx < nbx and 0 <= by < nby:
+        slot = i[0, by * nbx + bx]
         if slot < 0:
-            return direct_basis(x, y, f, a)
+            slot = _leaf_slot(bx, by, f, a, g, i)
+    if slot < 0:  # outside the boxes' region, or no room for the box's series
+        return direct_basis(x, y, f, a)
     m = int(f[_M])
     p = int(f[_P])
     eps = f[0]
