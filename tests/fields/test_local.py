@@ -88,6 +88,18 @@ def test_levels_meet_the_exact_sum(cfg10, flow10, rng, m):
     assert tree < 1e-4 and tree == pytest.approx(one, rel=0.05, abs=1e-7)
 
 
+@pytest.mark.parametrize("levels", [1, 3])
+def test_sources_on_the_far_edge_are_counted(cfg10, flow10, rng, levels):
+    """With no margin and a box side that divides the sources' extent, the last sources lie on the
+    boxes' far edge: they still belong to a box (else their term would be lost)."""
+    src = flow10.basis_arrays()["sources"]
+    side = float(src[:, 0].max() - src[:, 0].min()) / 10.0
+    direct = make_evaluator("direct", flow10, cfg10)
+    pts = checks.cavity_points(flow10.geometry, 200, 2.0, rng)
+    loc = _local(flow10, cfg10, box=side, margin=0.0, order=16, levels=levels)
+    assert _rel_error(loc, direct, pts) < 1e-5
+
+
 def test_levels_build_each_ancestor_once(cfg10, flow10, rng):
     loc = _local(flow10, cfg10, levels=5)
     pts = checks.cavity_points(flow10.geometry, 200, 2.0, rng)

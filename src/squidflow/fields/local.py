@@ -381,8 +381,9 @@ class LocalEvaluator(Evaluator):
         pad = float(st["local_margin"])
         lo = src[:, :2].min(axis=0) - pad
         hi = src[:, :2].max(axis=0) + pad
-        nbx = max(int(math.ceil((hi[0] - lo[0]) / L)), 1)
-        nby = max(int(math.ceil((hi[1] - lo[1]) / L)), 1)
+        # floor + 1, not ceil: a source on the region's far edge still falls in a box
+        nbx = int(math.floor((hi[0] - lo[0]) / L)) + 1
+        nby = int(math.floor((hi[1] - lo[1]) / L)) + 1
         nbox = nbx * nby
         if nbox > MAX_BOXES:
             raise ValueError(f"flow.local_box = {L:g} µm with flow.local_margin = {pad:g} µm cuts the plane into "
