@@ -65,7 +65,6 @@ _INV4PI = 1.0 / (4.0 * math.pi)
 
 # header entries after the direct sum's N_DIRECT in ``f``
 _X0, _Y0, _L, _NBX, _NBY, _M, _P, _CAP, _T = range(N_DIRECT, N_DIRECT + 9)
-N_LOCAL = N_DIRECT + 9
 
 _KEYS = ("local_box", "local_near", "local_order", "local_levels", "local_margin")
 

@@ -449,11 +449,12 @@ def describe_cost(est: dict[str, Any], workers: int, chunks: int | None = None) 
             fac = f"{est['near_s']:.2f} s per new matrix by GMRES on a nearby LU ({est['near_iterations']} iterations), "
         ratio = est.get("horizon_ratio", 1.0)
         horizon = f" × {ratio:.2f} for the sample's horizons" if ratio != 1.0 else ""
+        local = est.get("evaluator") == "LocalEvaluator"
         name = "direct evaluator"
-        if est.get("evaluator") == "LocalEvaluator":
+        if local:
             levels = est.get("local_levels", 1)
             name = f"local evaluator, {levels} level{'s' if levels != 1 else ''} of boxes"
-        build = f" + {est['build_s']:.2f} s per flow to build it" if est.get("build_s") and name != "direct evaluator" else ""
+        build = f" + {est['build_s']:.2f} s per flow to build it" if est.get("build_s") and local else ""
         parts.append(f"measured {fac}{(est.get('solve_s') or 0):.2f} s per back-solve pair, "
                      f"{est['set_s']:.3f} s per nominal set{build}{horizon} ({name})")
         busy = max(1, min(workers, chunks) if chunks is not None else workers)
